@@ -1,0 +1,624 @@
+//! Scenario files: parse (raw structs, unknown keys rejected), apply
+//! `--set KEY=VALUE` overrides, then validate into a [`Scenario`] whose
+//! invariants the algorithms rely on.
+//!
+//! The reference site of the paper is built in: [`Scenario::reference_site`].
+
+mod geojson_region;
+pub mod raw;
+
+use crate::geometry::{CellGrid, GeometryError, Region};
+use crate::math::{Point, Real};
+use crate::physics::Source;
+pub use raw::RawScenario;
+use raw::RawRegionTable;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// The reference site's scenario text, as built into the binary.
+pub const REFERENCE_SITE_TOML: &str = include_str!("../../../../scenarios/reference-site.toml");
+
+/// Name under which the built-in scenario is reported.
+pub const BUILTIN_NAME: &str = "<built-in reference-site>";
+
+/// A scenario that failed to load; its message names the file and, where
+/// known, the line or field.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}: {message}")]
+    Parse {
+        file: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{file}: {message}")]
+    Invalid { file: String, message: String },
+    #[error("{file}: region: {source}")]
+    Geometry {
+        file: String,
+        #[source]
+        source: GeometryError,
+    },
+    #[error("--set {assignment}: {message}")]
+    Override { assignment: String, message: String },
+}
+
+/// A true source of a scenario (ground truth for the simulator and the
+/// evaluation only).
+#[derive(Debug, Clone, Serialize)]
+pub struct TrueSource {
+    pub label: String,
+    pub position: Point,
+    /// Mean count rate at 1 m (cps).
+    pub intensity: Real,
+    pub nuclide: Option<String>,
+    pub activity_mbq: Option<Real>,
+}
+
+impl TrueSource {
+    pub fn source(&self) -> Source {
+        Source {
+            x: self.position.x,
+            y: self.position.y,
+            intensity: self.intensity,
+        }
+    }
+}
+
+/// The site's background (algorithm.md §7).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct BackgroundParams {
+    pub rate: Real,
+    pub variation_sigma: Real,
+    pub variation_length: Real,
+    pub field_seed: u64,
+    pub no_source_mean: Real,
+    pub no_source_sigma: Real,
+}
+
+/// How the simulator counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CountModel {
+    Paralyzable,
+    Poisson,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct DetectorParams {
+    /// D (m).
+    pub height: Real,
+    /// τ (s).
+    pub dead_time: Real,
+    /// Δt (s).
+    pub sample_period: Real,
+    pub counts: CountModel,
+}
+
+/// Where an active survey starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StartSpec {
+    /// A boundary vertex drawn from the run's seed.
+    RandomVertex,
+    /// Boundary vertex K.
+    Vertex(usize),
+    /// A given position.
+    Position(Point),
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RobotParams {
+    /// Candidate actions (v m/s, ω rad/s).
+    pub actions: Vec<(Real, Real)>,
+    pub start: StartSpec,
+    /// Turn-in-place angular rate (rad/s).
+    pub turn_rate: Real,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct SurveyParams {
+    pub cell_size: Real,
+    pub min_samples_per_cell: usize,
+    pub line_spacing: Real,
+    pub speed: Real,
+    /// 0: 4 × the systematic survey's sample count.
+    pub max_iterations: usize,
+}
+
+/// How newborn source intensities are proposed (algorithm.md §3.5 step 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BirthProposal {
+    /// The paper's: λ ~ Poisson(ν_t·(d² + D²)).
+    Measured,
+    /// The lower true rate −W₀(−τν)/τ instead of ν.
+    DeadTimeAware,
+}
+
+/// The particle filter's parameters (paper Table 1).
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct FilterParams {
+    pub particles: usize,
+    pub max_sources: usize,
+    pub background_min: Real,
+    pub background_max: Real,
+    pub intensity_shape: Real,
+    pub intensity_scale: Real,
+    pub kappa: Real,
+    pub resample_threshold: Real,
+    pub xi: Real,
+    pub birth_probability: Real,
+    pub death_probability: Real,
+    pub birth_sigma: Real,
+    pub birth_proposal: BirthProposal,
+    pub valid_variance: Real,
+}
+
+/// Entropy rescaling of the local planner (algorithm.md §5.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EntropyScaling {
+    Max,
+    MinMax,
+}
+
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct PlannerParams {
+    pub switch_threshold: Real,
+    pub boundary_radius: Real,
+    pub obstacle_radius: Real,
+    pub a: Real,
+    pub b: Real,
+    pub entropy_scaling: EntropyScaling,
+    pub eight_connected: bool,
+    pub path_check_step: Real,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub name: String,
+    pub description: String,
+    /// Where it came from (a path, or [`BUILTIN_NAME`]).
+    pub origin: String,
+    pub region: Region,
+    pub sources: Vec<TrueSource>,
+    pub background: BackgroundParams,
+    pub detector: DetectorParams,
+    pub robot: RobotParams,
+    pub survey: SurveyParams,
+    pub filter: FilterParams,
+    pub planner: PlannerParams,
+    /// The parameters as parsed (after overrides), for reports.
+    pub raw: RawScenario,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+fn parse_error(file: &str, text: &str, e: toml::de::Error) -> ScenarioError {
+    let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(1);
+    ScenarioError::Parse {
+        file: file.into(),
+        line,
+        message: e.message().trim().replace('\n', " "),
+    }
+}
+
+/// Parses a `--set` value as TOML (number, boolean, array, string), falling
+/// back to a bare string.
+fn parse_override_value(v: &str) -> toml::Value {
+    match toml::from_str::<toml::Table>(&format!("v = {v}")) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(v.into())),
+        Err(_) => toml::Value::String(v.into()),
+    }
+}
+
+fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), ScenarioError> {
+    let err = |m: &str| ScenarioError::Override {
+        assignment: assignment.into(),
+        message: m.into(),
+    };
+    let (key, value) = assignment
+        .split_once('=')
+        .ok_or_else(|| err("expected KEY=VALUE"))?;
+    let parts: Vec<&str> = key.trim().split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(err("empty key"));
+    }
+    let mut t = table;
+    for p in &parts[..parts.len() - 1] {
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = entry
+            .as_table_mut()
+            .ok_or_else(|| err(&format!("`{p}` is not a table")))?;
+    }
+    t.insert(
+        parts[parts.len() - 1].to_string(),
+        parse_override_value(value.trim()),
+    );
+    Ok(())
+}
+
+impl Scenario {
+    /// The built-in reference site.
+    pub fn reference_site() -> Self {
+        Self::from_toml_str(REFERENCE_SITE_TOML, BUILTIN_NAME, None, &[])
+            .expect("the built-in scenario is valid")
+    }
+
+    /// Loads `path`, or the built-in reference site for `None`, and applies
+    /// the `KEY=VALUE` overrides.
+    pub fn load(path: Option<&Path>, overrides: &[String]) -> Result<Self, ScenarioError> {
+        match path {
+            None => Self::from_toml_str(REFERENCE_SITE_TOML, BUILTIN_NAME, None, overrides),
+            Some(p) => {
+                let file = p.display().to_string();
+                let text = std::fs::read_to_string(p).map_err(|source| ScenarioError::Io {
+                    file: file.clone(),
+                    source,
+                })?;
+                Self::from_toml_str(&text, &file, p.parent(), overrides)
+            }
+        }
+    }
+
+    /// Parses and validates scenario text. `base` resolves relative paths
+    /// (a GeoJSON region).
+    pub fn from_toml_str(
+        text: &str,
+        file: &str,
+        base: Option<&Path>,
+        overrides: &[String],
+    ) -> Result<Self, ScenarioError> {
+        let mut raw: RawScenario = toml::from_str(text).map_err(|e| parse_error(file, text, e))?;
+        if !overrides.is_empty() {
+            let mut table: toml::Table =
+                toml::from_str(text).map_err(|e| parse_error(file, text, e))?;
+            for a in overrides {
+                apply_override(&mut table, a)?;
+            }
+            raw = toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| ScenarioError::Override {
+                    assignment: overrides.join(" "),
+                    message: e.message().trim().replace('\n', " "),
+                })?;
+        }
+        Self::validate(raw, file, base)
+    }
+
+    /// Validates a parsed scenario.
+    pub fn validate(raw: RawScenario, file: &str, base: Option<&Path>) -> Result<Self, ScenarioError> {
+        let invalid = |m: String| ScenarioError::Invalid {
+            file: file.into(),
+            message: m,
+        };
+        // Region.
+        let (boundary, obstacles) = match &raw.region {
+            toml::Value::String(p) => load_geojson(file, base, p)?,
+            v @ toml::Value::Table(_) => {
+                let t: RawRegionTable = v.clone().try_into().map_err(|e: toml::de::Error| {
+                    invalid(format!("region: {}", e.message().trim()))
+                })?;
+                match (t.boundary, t.geojson) {
+                    (Some(_), Some(_)) => {
+                        return Err(invalid("region: give `boundary` or `geojson`, not both".into()));
+                    }
+                    (None, Some(p)) => {
+                        let (b, mut o) = load_geojson(file, base, &p)?;
+                        o.extend(t.obstacles.iter().map(|r| r.iter().map(|&a| a.into()).collect()));
+                        (b, o)
+                    }
+                    (Some(b), None) => (
+                        b.iter().map(|&a| a.into()).collect(),
+                        t.obstacles
+                            .iter()
+                            .map(|r| r.iter().map(|&a| a.into()).collect())
+                            .collect(),
+                    ),
+                    (None, None) => return Err(invalid("region: missing `boundary`".into())),
+                }
+            }
+            _ => return Err(invalid("region: expected a table or a GeoJSON file name".into())),
+        };
+        let region = Region::new(&boundary, &obstacles).map_err(|source| ScenarioError::Geometry {
+            file: file.into(),
+            source,
+        })?;
+
+        // Sources.
+        let mut sources = Vec::new();
+        for (i, s) in raw.sources.iter().enumerate() {
+            let label = s.label.clone().unwrap_or_else(|| format!("S{}", i + 1));
+            let p: Point = s.position.into();
+            if !p.is_finite() || !region.in_boundary(p) {
+                return Err(invalid(format!(
+                    "sources[{i}] ({label}): position [{}, {}] is outside the boundary",
+                    s.position[0], s.position[1]
+                )));
+            }
+            if !(s.intensity.is_finite() && s.intensity > 0.0) {
+                return Err(invalid(format!(
+                    "sources[{i}] ({label}): intensity must be a positive rate, got {}",
+                    s.intensity
+                )));
+            }
+            if let Some(a) = s.activity_mbq
+                && !(a.is_finite() && a >= 0.0)
+            {
+                return Err(invalid(format!(
+                    "sources[{i}] ({label}): activity_mbq must be non-negative, got {a}"
+                )));
+            }
+            sources.push(TrueSource {
+                label,
+                position: p,
+                intensity: s.intensity,
+                nuclide: s.nuclide.clone(),
+                activity_mbq: s.activity_mbq,
+            });
+        }
+
+        let positive = |name: &str, v: f64| -> Result<f64, ScenarioError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err(invalid(format!("{name} must be positive, got {v}")))
+            }
+        };
+        let non_negative = |name: &str, v: f64| -> Result<f64, ScenarioError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(v)
+            } else {
+                Err(invalid(format!("{name} must be non-negative, got {v}")))
+            }
+        };
+        let probability = |name: &str, v: f64| -> Result<f64, ScenarioError> {
+            if (0.0..=1.0).contains(&v) {
+                Ok(v)
+            } else {
+                Err(invalid(format!("{name} must be within 0..1, got {v}")))
+            }
+        };
+
+        let b = &raw.background;
+        let background = BackgroundParams {
+            rate: positive("background.rate", b.rate)?,
+            variation_sigma: non_negative("background.variation_sigma", b.variation_sigma)?,
+            variation_length: positive("background.variation_length", b.variation_length)?,
+            field_seed: b.field_seed,
+            no_source_mean: positive("background.no_source_mean", b.no_source_mean)?,
+            no_source_sigma: non_negative("background.no_source_sigma", b.no_source_sigma)?,
+        };
+
+        let d = &raw.detector;
+        let detector = DetectorParams {
+            height: positive("detector.height", d.height)?,
+            dead_time: non_negative("detector.dead_time", d.dead_time)?,
+            sample_period: positive("detector.sample_period", d.sample_period)?,
+            counts: match d.counts.as_str() {
+                "paralyzable" => CountModel::Paralyzable,
+                "poisson" => CountModel::Poisson,
+                o => {
+                    return Err(invalid(format!(
+                        "detector.counts must be \"paralyzable\" or \"poisson\", got {o:?}"
+                    )));
+                }
+            },
+        };
+
+        let r = &raw.robot;
+        if r.actions.is_empty() {
+            return Err(invalid("robot.actions must not be empty".into()));
+        }
+        for (i, a) in r.actions.iter().enumerate() {
+            if !(a[0].is_finite() && a[0] > 0.0 && a[1].is_finite()) {
+                return Err(invalid(format!(
+                    "robot.actions[{i}]: need a positive finite speed and a finite turn rate, got [{}, {}]",
+                    a[0], a[1]
+                )));
+            }
+        }
+        let start = match &r.start {
+            toml::Value::String(s) if s == "random-vertex" => StartSpec::RandomVertex,
+            toml::Value::String(s) if s.starts_with("vertex:") => {
+                let k: usize = s[7..].parse().map_err(|_| {
+                    invalid(format!("robot.start: cannot read a vertex index in {s:?}"))
+                })?;
+                if k >= region.boundary().len() {
+                    return Err(invalid(format!(
+                        "robot.start: vertex {k} does not exist (the boundary has {})",
+                        region.boundary().len()
+                    )));
+                }
+                StartSpec::Vertex(k)
+            }
+            toml::Value::Array(a) if a.len() == 2 => {
+                let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+                match (num(&a[0]), num(&a[1])) {
+                    (Some(x), Some(y)) if region.is_free(Point::new(x, y)) => {
+                        StartSpec::Position(Point::new(x, y))
+                    }
+                    (Some(x), Some(y)) => {
+                        return Err(invalid(format!(
+                            "robot.start: [{x}, {y}] is not in the free region"
+                        )));
+                    }
+                    _ => return Err(invalid("robot.start: expected [x, y] numbers".into())),
+                }
+            }
+            _ => {
+                return Err(invalid(
+                    "robot.start: expected \"random-vertex\", \"vertex:K\" or [x, y]".into(),
+                ));
+            }
+        };
+        let robot = RobotParams {
+            actions: r.actions.iter().map(|a| (a[0], a[1])).collect(),
+            start,
+            turn_rate: positive("robot.turn_rate", r.turn_rate)?,
+        };
+
+        let s = &raw.survey;
+        if s.min_samples_per_cell == 0 {
+            return Err(invalid("survey.min_samples_per_cell must be at least 1".into()));
+        }
+        let survey = SurveyParams {
+            cell_size: positive("survey.cell_size", s.cell_size)?,
+            min_samples_per_cell: s.min_samples_per_cell,
+            line_spacing: positive("survey.line_spacing", s.line_spacing)?,
+            speed: positive("survey.speed", s.speed)?,
+            max_iterations: s.max_iterations,
+        };
+
+        let f = &raw.filter;
+        if f.particles == 0 {
+            return Err(invalid("filter.particles must be at least 1".into()));
+        }
+        if f.max_sources == 0 || f.max_sources > 64 {
+            return Err(invalid(format!(
+                "filter.max_sources must be within 1..64, got {}",
+                f.max_sources
+            )));
+        }
+        non_negative("filter.background_min", f.background_min)?;
+        positive("filter.background_max", f.background_max)?;
+        if f.background_min >= f.background_max {
+            return Err(invalid(format!(
+                "filter.background_min ({}) must be below filter.background_max ({})",
+                f.background_min, f.background_max
+            )));
+        }
+        if !(f.resample_threshold.is_finite() && f.resample_threshold >= 0.0) {
+            return Err(invalid(format!(
+                "filter.resample_threshold must be non-negative, got {}",
+                f.resample_threshold
+            )));
+        }
+        probability("filter.birth_probability", f.birth_probability)?;
+        probability("filter.death_probability", f.death_probability)?;
+        if f.birth_probability + f.death_probability > 1.0 {
+            return Err(invalid(
+                "filter.birth_probability + filter.death_probability must not exceed 1".into(),
+            ));
+        }
+        let filter = FilterParams {
+            particles: f.particles,
+            max_sources: f.max_sources,
+            background_min: f.background_min,
+            background_max: f.background_max,
+            intensity_shape: positive("filter.intensity_shape", f.intensity_shape)?,
+            intensity_scale: positive("filter.intensity_scale", f.intensity_scale)?,
+            kappa: positive("filter.kappa", f.kappa)?,
+            resample_threshold: f.resample_threshold,
+            xi: positive("filter.xi", f.xi)?,
+            birth_probability: f.birth_probability,
+            death_probability: f.death_probability,
+            birth_sigma: positive("filter.birth_sigma", f.birth_sigma)?,
+            birth_proposal: match f.birth_proposal.as_str() {
+                "measured" => BirthProposal::Measured,
+                "dead-time-aware" => BirthProposal::DeadTimeAware,
+                o => {
+                    return Err(invalid(format!(
+                        "filter.birth_proposal must be \"measured\" or \"dead-time-aware\", got {o:?}"
+                    )));
+                }
+            },
+            valid_variance: positive("filter.valid_variance", f.valid_variance)?,
+        };
+
+        let p = &raw.planner;
+        let planner = PlannerParams {
+            switch_threshold: positive("planner.switch_threshold", p.switch_threshold)?,
+            boundary_radius: non_negative("planner.boundary_radius", p.boundary_radius)?,
+            obstacle_radius: non_negative("planner.obstacle_radius", p.obstacle_radius)?,
+            a: non_negative("planner.a", p.a)?,
+            b: non_negative("planner.b", p.b)?,
+            entropy_scaling: match p.entropy_scaling.as_str() {
+                "max" => EntropyScaling::Max,
+                "min-max" => EntropyScaling::MinMax,
+                o => {
+                    return Err(invalid(format!(
+                        "planner.entropy_scaling must be \"max\" or \"min-max\", got {o:?}"
+                    )));
+                }
+            },
+            eight_connected: match p.neighbourhood {
+                8 => true,
+                4 => false,
+                o => {
+                    return Err(invalid(format!("planner.neighbourhood must be 4 or 8, got {o}")));
+                }
+            },
+            path_check_step: positive("planner.path_check_step", p.path_check_step)?,
+        };
+
+        let grid = CellGrid::new(&region, survey.cell_size);
+        if grid.is_empty() {
+            return Err(invalid(format!(
+                "no free cell at survey.cell_size = {} m: the region is too small for it",
+                survey.cell_size
+            )));
+        }
+
+        Ok(Self {
+            name: raw.name.clone().unwrap_or_else(|| "unnamed".into()),
+            description: raw.description.clone().unwrap_or_default(),
+            origin: file.into(),
+            region,
+            sources,
+            background,
+            detector,
+            robot,
+            survey,
+            filter,
+            planner,
+            raw,
+        })
+    }
+
+    /// The cell decomposition at the scenario's cell size.
+    pub fn cells(&self) -> CellGrid {
+        CellGrid::new(&self.region, self.survey.cell_size)
+    }
+
+    /// The true sources as plain [`Source`]s.
+    pub fn true_sources(&self) -> Vec<Source> {
+        self.sources.iter().map(|s| s.source()).collect()
+    }
+}
+
+fn load_geojson(
+    file: &str,
+    base: Option<&Path>,
+    rel: &str,
+) -> Result<(Vec<Point>, Vec<Vec<Point>>), ScenarioError> {
+    let path: PathBuf = match base {
+        Some(b) => b.join(rel),
+        None => PathBuf::from(rel),
+    };
+    let shown = path.display().to_string();
+    let text = std::fs::read_to_string(&path).map_err(|source| ScenarioError::Io {
+        file: shown.clone(),
+        source,
+    })?;
+    geojson_region::parse(&text).map_err(|message| ScenarioError::Invalid {
+        file: format!("{shown} (region of {file})"),
+        message,
+    })
+}
+
+#[cfg(test)]
+mod tests;

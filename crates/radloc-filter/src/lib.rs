@@ -1,0 +1,1 @@
+//! radloc-filter
