@@ -11,10 +11,12 @@
 
 pub mod geometry;
 pub mod math;
+pub mod measurement;
 pub mod physics;
 pub mod rng;
 pub mod scenario;
 
 pub use geometry::Region;
 pub use math::{Point, Pose, Real};
+pub use measurement::Measurement;
 pub use scenario::{Scenario, ScenarioError};
