@@ -1,0 +1,223 @@
+//! Label switching (algorithm.md §3.5 step 2, §3.6): a particle's sources
+//! are an unordered set, so before averaging or computing spreads over the
+//! particles with the same source count, their sources are put in a
+//! consistent order: matched to a reference (the particle of highest
+//! weight) by minimum total squared distance, then matched once more to the
+//! aligned weighted mean. The match is exhaustive for up to
+//! [`EXHAUSTIVE_MAX`] sources and greedy (closest pair first) above.
+
+use crate::particles::ParticleSet;
+use radloc_core::math::Real;
+
+/// Largest source count matched exhaustively (4! = 24 permutations).
+pub const EXHAUSTIVE_MAX: usize = 4;
+
+/// The permutation of one particle's `k` sources onto `k` reference
+/// positions: `out[slot] = source index` minimising Σ‖s − ref_slot‖².
+pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut [usize]) {
+    let k = reference.len();
+    debug_assert_eq!(src.len(), k);
+    debug_assert_eq!(out.len(), k);
+    let cost = |a: usize, b: usize| {
+        let dx = src[a].0 - reference[b].0;
+        let dy = src[a].1 - reference[b].1;
+        dx * dx + dy * dy
+    };
+    if k <= EXHAUSTIVE_MAX {
+        let mut best = Real::INFINITY;
+        let mut cur = [0usize; EXHAUSTIVE_MAX];
+        let mut used = [false; EXHAUSTIVE_MAX];
+        fn rec(
+            slot: usize,
+            k: usize,
+            acc: Real,
+            cost: &dyn Fn(usize, usize) -> Real,
+            cur: &mut [usize; EXHAUSTIVE_MAX],
+            used: &mut [bool; EXHAUSTIVE_MAX],
+            best: &mut Real,
+            out: &mut [usize],
+        ) {
+            if acc >= *best {
+                return;
+            }
+            if slot == k {
+                *best = acc;
+                out.copy_from_slice(&cur[..k]);
+                return;
+            }
+            for s in 0..k {
+                if !used[s] {
+                    used[s] = true;
+                    cur[slot] = s;
+                    rec(slot + 1, k, acc + cost(s, slot), cost, cur, used, best, out);
+                    used[s] = false;
+                }
+            }
+        }
+        rec(0, k, 0.0, &cost, &mut cur, &mut used, &mut best, out);
+    } else {
+        let mut src_used = vec![false; k];
+        let mut ref_used = vec![false; k];
+        for _ in 0..k {
+            let mut bi = (0, 0);
+            let mut bc = Real::INFINITY;
+            for a in (0..k).filter(|&a| !src_used[a]) {
+                for b in (0..k).filter(|&b| !ref_used[b]) {
+                    let c = cost(a, b);
+                    if c < bc {
+                        bc = c;
+                        bi = (a, b);
+                    }
+                }
+            }
+            src_used[bi.0] = true;
+            ref_used[bi.1] = true;
+            out[bi.1] = bi.0;
+        }
+    }
+}
+
+/// The sources of a subset of particles (all with `k` sources) in a
+/// consistent order.
+#[derive(Debug, Clone)]
+pub struct Alignment {
+    pub k: usize,
+    pub members: Vec<usize>,
+    /// `perm[m * k + slot]`: the source of `members[m]` in aligned `slot`.
+    pub perm: Vec<usize>,
+}
+
+/// Weighted means and variances of the aligned parameters.
+#[derive(Debug, Clone)]
+pub struct Moments {
+    pub background_mean: Real,
+    pub background_var: Real,
+    /// Per aligned slot: (mean x, mean y, mean λ).
+    pub mean: Vec<(Real, Real, Real)>,
+    /// Per aligned slot: (var x, var y, var λ).
+    pub var: Vec<(Real, Real, Real)>,
+}
+
+fn positions(ps: &ParticleSet, i: usize, k: usize) -> Vec<(Real, Real)> {
+    (0..k)
+        .map(|j| {
+            let s = ps.source(i, j);
+            (s.x, s.y)
+        })
+        .collect()
+}
+
+/// Aligns `members` (all with `k` sources) to the sources of `reference`,
+/// then to their aligned weighted mean. `weights[m]` is the weight of
+/// `members[m]` (need not be normalised, must not all be zero).
+pub fn align_subset(ps: &ParticleSet, members: &[usize], weights: &[Real], reference: usize) -> Alignment {
+    let k = ps.count(reference);
+    let mut al = Alignment {
+        k,
+        members: members.to_vec(),
+        perm: vec![0; members.len() * k],
+    };
+    if k == 0 {
+        return al;
+    }
+    let mut target = positions(ps, reference, k);
+    let mut src = vec![(0.0, 0.0); k];
+    for pass in 0..2 {
+        for (m, &i) in members.iter().enumerate() {
+            debug_assert_eq!(ps.count(i), k);
+            for (j, s) in src.iter_mut().enumerate() {
+                let q = ps.source(i, j);
+                *s = (q.x, q.y);
+            }
+            match_sources(&src, &target, &mut al.perm[m * k..(m + 1) * k]);
+        }
+        if pass == 0 {
+            let mom = moments(ps, &al, weights);
+            target = mom.mean.iter().map(|&(x, y, _)| (x, y)).collect();
+        }
+    }
+    al
+}
+
+/// Weighted means and (biased, weighted) variances of the aligned subset.
+pub fn moments(ps: &ParticleSet, al: &Alignment, weights: &[Real]) -> Moments {
+    let k = al.k;
+    let wsum: Real = weights.iter().sum();
+    let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
+    let mut bg_m = 0.0;
+    let mut mean = vec![(0.0, 0.0, 0.0); k];
+    for (m, &i) in al.members.iter().enumerate() {
+        let w = weights[m] * inv;
+        bg_m += w * ps.background(i);
+        for slot in 0..k {
+            let s = ps.source(i, al.perm[m * k + slot]);
+            let e = &mut mean[slot];
+            e.0 += w * s.x;
+            e.1 += w * s.y;
+            e.2 += w * s.intensity;
+        }
+    }
+    let mut bg_v = 0.0;
+    let mut var = vec![(0.0, 0.0, 0.0); k];
+    for (m, &i) in al.members.iter().enumerate() {
+        let w = weights[m] * inv;
+        let d = ps.background(i) - bg_m;
+        bg_v += w * d * d;
+        for slot in 0..k {
+            let s = ps.source(i, al.perm[m * k + slot]);
+            let (mx, my, ml) = mean[slot];
+            let e = &mut var[slot];
+            e.0 += w * (s.x - mx) * (s.x - mx);
+            e.1 += w * (s.y - my) * (s.y - my);
+            e.2 += w * (s.intensity - ml) * (s.intensity - ml);
+        }
+    }
+    Moments {
+        background_mean: bg_m,
+        background_var: bg_v,
+        mean,
+        var,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_core::physics::Source;
+
+    #[test]
+    fn exhaustive_match() {
+        let src = [(10.0, 0.0), (0.0, 0.0), (5.0, 5.0)];
+        let reference = [(0.1, 0.0), (5.0, 4.9), (9.9, 0.1)];
+        let mut out = [0; 3];
+        match_sources(&src, &reference, &mut out);
+        assert_eq!(out, [1, 2, 0]);
+    }
+
+    #[test]
+    fn greedy_match_for_many_sources() {
+        let src: Vec<_> = (0..6).rev().map(|i| (i as f64 * 3.0, 1.0)).collect();
+        let reference: Vec<_> = (0..6).map(|i| (i as f64 * 3.0 + 0.2, 1.0)).collect();
+        let mut out = [0; 6];
+        match_sources(&src, &reference, &mut out);
+        assert_eq!(out, [5, 4, 3, 2, 1, 0]);
+    }
+
+    #[test]
+    fn equal_x_sources_are_told_apart() {
+        // Two sources sharing x = 5; sorting by x could not separate them.
+        let mut ps = ParticleSet::zeros(4, 3);
+        let a = Source { x: 5.0, y: 2.0, intensity: 100.0 };
+        let b = Source { x: 5.0, y: 8.0, intensity: 900.0 };
+        ps.set_particle(0, 500.0, &[a, b]);
+        ps.set_particle(1, 500.0, &[b, a]);
+        ps.set_particle(2, 500.0, &[a, b]);
+        ps.set_particle(3, 500.0, &[b, a]);
+        let w = [0.25; 4];
+        let al = align_subset(&ps, &[0, 1, 2, 3], &w, 0);
+        let m = moments(&ps, &al, &w);
+        assert!((m.mean[0].1 - 2.0).abs() < 1e-12 && (m.mean[1].1 - 8.0).abs() < 1e-12);
+        assert!((m.mean[0].2 - 100.0).abs() < 1e-12);
+        assert!(m.var[0].1 < 1e-12 && m.var[1].1 < 1e-12);
+    }
+}

@@ -1,0 +1,187 @@
+//! The estimate of the particle set (paper eqs. 11-12, algorithm.md §3.6).
+
+use crate::align::{align_subset, moments};
+use crate::particles::ParticleSet;
+use radloc_core::math::Real;
+use serde::{Deserialize, Serialize};
+
+/// Weight under which a source count is taken to hold no weight.
+pub const EMPTY_COUNT_WEIGHT: Real = 1e-3;
+
+/// One estimated source.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EstimatedSource {
+    pub x: Real,
+    pub y: Real,
+    /// Mean count rate at 1 m (cps).
+    pub intensity: Real,
+    pub var_x: Real,
+    pub var_y: Real,
+    /// var_x and var_y below the validity threshold (1.5 m²).
+    pub valid: bool,
+}
+
+/// The filter's estimate at one iteration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// E[r] = Σ w_i r_i, unrounded.
+    pub expected_count: Real,
+    /// The source count whose particles make the estimate.
+    pub count: usize,
+    /// True when floor(E[r] + 0.5) held no weight and a neighbour was used.
+    pub count_fallback: bool,
+    /// Weighted mean background of the estimate's particles (cps).
+    pub background: Real,
+    pub sources: Vec<EstimatedSource>,
+}
+
+impl Estimate {
+    /// The valid hypotheses.
+    pub fn valid_sources(&self) -> impl Iterator<Item = &EstimatedSource> {
+        self.sources.iter().filter(|s| s.valid)
+    }
+}
+
+/// Picks the source count of the estimate: r̂ = floor(E[r] + 0.5), or, if
+/// that count holds (almost) no weight, the nearest count that holds
+/// weight, the more probable one on a tie.
+pub fn choose_count(mass: &[Real], expected: Real) -> (usize, bool) {
+    let rmax = mass.len() - 1;
+    let rhat = ((expected + 0.5).floor().max(0.0) as usize).min(rmax);
+    if mass[rhat] >= EMPTY_COUNT_WEIGHT {
+        return (rhat, false);
+    }
+    let best = (0..=rmax)
+        .filter(|&r| mass[r] >= EMPTY_COUNT_WEIGHT)
+        .min_by(|&a, &b| {
+            a.abs_diff(rhat)
+                .cmp(&b.abs_diff(rhat))
+                .then(mass[b].total_cmp(&mass[a]))
+        });
+    match best {
+        Some(r) => (r, true),
+        // No count holds 0.1 % of the weight: take the heaviest.
+        None => (
+            (0..=rmax)
+                .max_by(|&a, &b| mass[a].total_cmp(&mass[b]).then(b.cmp(&a)))
+                .unwrap_or(0),
+            true,
+        ),
+    }
+}
+
+/// The estimate of `ps` under normalised weights `w`.
+pub fn estimate(ps: &ParticleSet, w: &[Real], valid_variance: Real) -> Estimate {
+    let mut mass = vec![0.0; ps.r_max() + 1];
+    let mut expected = 0.0;
+    for (i, &wi) in w.iter().enumerate() {
+        let r = ps.count(i);
+        mass[r] += wi;
+        expected += wi * r as Real;
+    }
+    let (count, count_fallback) = choose_count(&mass, expected);
+    let members: Vec<usize> = (0..ps.len()).filter(|&i| ps.count(i) == count).collect();
+    if members.is_empty() {
+        return Estimate {
+            expected_count: expected,
+            count,
+            count_fallback,
+            background: 0.0,
+            sources: Vec::new(),
+        };
+    }
+    let mw: Vec<Real> = members.iter().map(|&i| w[i]).collect();
+    let mw = if mw.iter().sum::<Real>() > 0.0 {
+        mw
+    } else {
+        vec![1.0; members.len()]
+    };
+    let reference = members[mw
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
+        .map(|(m, _)| m)
+        .unwrap()];
+    let al = align_subset(ps, &members, &mw, reference);
+    let mom = moments(ps, &al, &mw);
+    let sources = mom
+        .mean
+        .iter()
+        .zip(&mom.var)
+        .map(|(&(x, y, l), &(vx, vy, _))| EstimatedSource {
+            x,
+            y,
+            intensity: l,
+            var_x: vx,
+            var_y: vy,
+            valid: vx < valid_variance && vy < valid_variance,
+        })
+        .collect();
+    Estimate {
+        expected_count: expected,
+        count,
+        count_fallback,
+        background: mom.background_mean,
+        sources,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_core::physics::Source;
+
+    #[test]
+    fn count_choice() {
+        assert_eq!(choose_count(&[0.0, 0.2, 0.8], 1.8), (2, false));
+        assert_eq!(choose_count(&[0.6, 0.4], 0.4), (0, false));
+        // E[r] = 2 from half r = 1, half r = 3: r = 2 holds nothing.
+        assert_eq!(choose_count(&[0.0, 0.5, 0.0, 0.5], 2.0), (1, true));
+        assert_eq!(choose_count(&[0.0, 0.4, 0.0, 0.6], 2.2), (3, true));
+    }
+
+    #[test]
+    fn two_sources_with_swapped_labels() {
+        // Half the particles list (S_a, S_b), half (S_b, S_a); the weighted
+        // mean after alignment gives both sources, not their centroid.
+        let a = Source { x: 12.0, y: 6.0, intensity: 19000.0 };
+        let b = Source { x: 17.0, y: 3.0, intensity: 11000.0 };
+        let n = 8;
+        let mut ps = ParticleSet::zeros(n, 4);
+        for i in 0..n {
+            let jx = 0.1 * (i as f64 - 3.5);
+            let a_i = Source { x: a.x + jx, ..a };
+            let b_i = Source { y: b.y - jx, ..b };
+            if i % 2 == 0 {
+                ps.set_particle(i, 480.0 + i as f64, &[a_i, b_i]);
+            } else {
+                ps.set_particle(i, 480.0 + i as f64, &[b_i, a_i]);
+            }
+        }
+        let w = vec![1.0 / n as f64; n];
+        let e = estimate(&ps, &w, 1.5);
+        assert_eq!(e.count, 2);
+        assert!((e.expected_count - 2.0).abs() < 1e-12);
+        let mut s = e.sources.clone();
+        s.sort_by(|p, q| p.x.total_cmp(&q.x));
+        assert!((s[0].x - 12.0).abs() < 1e-12 && (s[0].y - 6.0).abs() < 1e-12);
+        assert!((s[1].x - 17.0).abs() < 1e-12 && (s[1].y - 3.0).abs() < 1e-12);
+        assert!((s[0].intensity - 19000.0).abs() < 1e-9);
+        // Offsets −0.35..0.35 in steps of 0.1: variance = 0.0525 m².
+        assert!((s[0].var_x - 0.0525).abs() < 1e-12, "{}", s[0].var_x);
+        assert!(s[0].var_y < 1e-20);
+        assert!(s.iter().all(|x| x.valid));
+        assert!((e.background - 483.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn validity_threshold() {
+        let mut ps = ParticleSet::zeros(2, 2);
+        ps.set_particle(0, 500.0, &[Source { x: 0.0, y: 0.0, intensity: 1.0 }]);
+        ps.set_particle(1, 500.0, &[Source { x: 3.0, y: 0.0, intensity: 1.0 }]);
+        // var_x = 2.25 m² ≥ 1.5: not valid.
+        let e = estimate(&ps, &[0.5, 0.5], 1.5);
+        assert!((e.sources[0].var_x - 2.25).abs() < 1e-12);
+        assert!(!e.sources[0].valid);
+    }
+}

@@ -1,0 +1,382 @@
+//! The regularized particle filter (algorithm.md §3): prior, log-domain
+//! correction, N_eff, low-variance resampling below N_thr, regularisation,
+//! birth and death. It is independent of how the data were gathered: the
+//! simulator, a CSV replay and a live robot all drive [`ParticleFilter::step`].
+
+use crate::estimate::{Estimate, estimate};
+use crate::particles::ParticleSet;
+use crate::regularize::{MoveCounts, birth_death, jitter};
+use crate::resample::low_variance;
+use radloc_core::Region;
+use radloc_core::math::{Point, Real};
+use radloc_core::measurement::Measurement;
+use radloc_core::physics::{LN_2PI, RATE_FLOOR, Source};
+use radloc_core::rng::RadRng;
+use radloc_core::scenario::{FilterParams, Scenario};
+use rand::RngExt;
+use rand_distr::{Distribution, Gamma};
+use thiserror::Error;
+
+/// What the filter needs to know besides its own parameters.
+#[derive(Debug, Clone)]
+pub struct FilterConfig {
+    pub params: FilterParams,
+    /// Detector height D (m).
+    pub height: Real,
+    /// Dead time τ (s).
+    pub dead_time: Real,
+    /// Sample period Δt (s).
+    pub sample_period: Real,
+    pub region: Region,
+}
+
+impl FilterConfig {
+    pub fn from_scenario(s: &Scenario) -> Self {
+        Self {
+            params: s.filter,
+            height: s.detector.height,
+            dead_time: s.detector.dead_time,
+            sample_period: s.detector.sample_period,
+            region: s.region.clone(),
+        }
+    }
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum FilterError {
+    #[error("measurement at t = {t}: {what}")]
+    BadMeasurement { t: Real, what: String },
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    /// Iteration number, from 1.
+    pub iteration: usize,
+    /// N_eff after the correction, before any resampling.
+    pub n_eff: Real,
+    pub resampled: bool,
+    /// log m_t, m_t = (1/N) Σ ŵ_i: the predictive likelihood over N.
+    pub log_mean_weight: Real,
+    /// log(m_t / mean(m_1..m_t)): the planner switch's quantity (§5.2).
+    pub log_relative_mean_weight: Real,
+    pub moves: MoveCounts,
+}
+
+/// The particle filter.
+#[derive(Debug, Clone)]
+pub struct ParticleFilter {
+    cfg: FilterConfig,
+    rng: RadRng,
+    ps: ParticleSet,
+    log_w: Vec<Real>,
+    w: Vec<Real>,
+    scratch: Vec<Real>,
+    iteration: usize,
+    /// logsumexp of log m_1..log m_t.
+    log_m_sum: Real,
+    last: Option<StepInfo>,
+    fallbacks: usize,
+}
+
+/// Draws the prior (algorithm.md §3.2) into a new particle set.
+pub fn draw_prior(cfg: &FilterConfig, rng: &mut RadRng) -> ParticleSet {
+    let p = &cfg.params;
+    let n = p.particles;
+    let rmax = p.max_sources;
+    let mut ps = ParticleSet::zeros(n, rmax);
+    // P(r) ∝ r_max + 1 − r, r = 1..r_max.
+    let weights: Vec<Real> = (1..=rmax).map(|r| (rmax + 1 - r) as Real).collect();
+    let total: Real = weights.iter().sum();
+    let gamma = Gamma::new(p.intensity_shape, p.intensity_scale).expect("validated parameters");
+    let (min, max) = cfg.region.bbox();
+    let mut sources = Vec::with_capacity(rmax);
+    for i in 0..n {
+        let mut u: Real = rng.random::<Real>() * total;
+        let mut r = rmax;
+        for (k, &wk) in weights.iter().enumerate() {
+            if u < wk {
+                r = k + 1;
+                break;
+            }
+            u -= wk;
+        }
+        let bg = rng.random_range(p.background_min..p.background_max);
+        sources.clear();
+        for _ in 0..r {
+            let pos = loop {
+                let q = Point::new(rng.random_range(min.x..=max.x), rng.random_range(min.y..=max.y));
+                if cfg.region.in_boundary(q) {
+                    break q;
+                }
+            };
+            sources.push(Source {
+                x: pos.x,
+                y: pos.y,
+                intensity: gamma.sample(rng),
+            });
+        }
+        ps.set_particle(i, bg, &sources);
+    }
+    ps
+}
+
+impl ParticleFilter {
+    /// A filter initialised from the prior, drawing from `rng`.
+    pub fn new(cfg: FilterConfig, mut rng: RadRng) -> Self {
+        let ps = draw_prior(&cfg, &mut rng);
+        Self::from_particles(cfg, ps, rng)
+    }
+
+    /// A filter over a given particle set with uniform weights.
+    pub fn from_particles(cfg: FilterConfig, ps: ParticleSet, rng: RadRng) -> Self {
+        let n = ps.len();
+        Self {
+            cfg,
+            rng,
+            log_w: vec![-(n as Real).ln(); n],
+            w: vec![1.0 / n as Real; n],
+            scratch: vec![0.0; n],
+            ps,
+            iteration: 0,
+            log_m_sum: Real::NEG_INFINITY,
+            last: None,
+            fallbacks: 0,
+        }
+    }
+
+    pub fn config(&self) -> &FilterConfig {
+        &self.cfg
+    }
+
+    pub fn particles(&self) -> &ParticleSet {
+        &self.ps
+    }
+
+    /// Normalised weights.
+    pub fn weights(&self) -> &[Real] {
+        &self.w
+    }
+
+    /// Normalised log weights.
+    pub fn log_weights(&self) -> &[Real] {
+        &self.log_w
+    }
+
+    /// Number of steps taken.
+    pub fn iteration(&self) -> usize {
+        self.iteration
+    }
+
+    pub fn last_step(&self) -> Option<StepInfo> {
+        self.last
+    }
+
+    /// How often the estimate's source count fell back (§3.6 Decision).
+    pub fn count_fallbacks(&self) -> usize {
+        self.fallbacks
+    }
+
+    /// Log-likelihood kernel of every particle for reading `nu` at `p`,
+    /// added to `acc` (eq. 8 in logs, with dead time). Returns nothing;
+    /// `rates` is scratch of length N.
+    fn add_log_kernel(&self, p: Point, nu: Real, rates: &mut [Real], acc: &mut [Real]) {
+        let c = &self.cfg;
+        self.ps.true_rates_at(p, c.height, self.ps.max_count(), rates);
+        let kappa_dt = c.params.kappa / c.sample_period;
+        let c0 = -0.5 * (LN_2PI + kappa_dt.ln());
+        let inv2k = 0.5 / kappa_dt;
+        let tau = c.dead_time;
+        for (a, &l) in acc.iter_mut().zip(rates.iter()) {
+            let ld = (l * (-tau * l).exp()).max(RATE_FLOOR);
+            let d = nu - ld;
+            *a += c0 - 0.5 * ld.ln() - d * d * inv2k / ld;
+        }
+    }
+
+    /// Normalises log weights in place, writes linear weights, returns
+    /// (logsumexp before normalising, N_eff).
+    fn normalise(log_w: &mut [Real], w: &mut [Real]) -> (Real, Real) {
+        let m = log_w.iter().copied().fold(Real::NEG_INFINITY, Real::max);
+        let mut s = 0.0;
+        for (wi, &l) in w.iter_mut().zip(log_w.iter()) {
+            *wi = (l - m).exp();
+            s += *wi;
+        }
+        let inv = 1.0 / s;
+        let ls = s.ln();
+        let mut sq = 0.0;
+        for (wi, l) in w.iter_mut().zip(log_w.iter_mut()) {
+            *wi *= inv;
+            *l -= m + ls;
+            sq += *wi * *wi;
+        }
+        (m + ls, 1.0 / sq)
+    }
+
+    /// One iteration of §3.7 steps 2-3: correct with `z`, and resample and
+    /// regularise when N_eff < N_thr.
+    pub fn step(&mut self, z: &Measurement) -> Result<StepInfo, FilterError> {
+        if !(z.x.is_finite() && z.y.is_finite()) {
+            return Err(FilterError::BadMeasurement {
+                t: z.t,
+                what: "non-finite position".into(),
+            });
+        }
+        if !(z.cps.is_finite() && z.cps >= 0.0) {
+            return Err(FilterError::BadMeasurement {
+                t: z.t,
+                what: format!("count rate must be finite and non-negative, got {}", z.cps),
+            });
+        }
+        let p = z.position();
+        let n = self.ps.len();
+        let mut rates = std::mem::take(&mut self.scratch);
+        let mut log_w = std::mem::take(&mut self.log_w);
+        self.add_log_kernel(p, z.cps, &mut rates, &mut log_w);
+        let (lse, n_eff) = Self::normalise(&mut log_w, &mut self.w);
+        self.log_w = log_w;
+        self.scratch = rates;
+        self.iteration += 1;
+        let log_m = lse - (n as Real).ln();
+        self.log_m_sum = log_add_exp(self.log_m_sum, log_m);
+        let log_rel = log_m - (self.log_m_sum - (self.iteration as Real).ln());
+        let mut info = StepInfo {
+            iteration: self.iteration,
+            n_eff,
+            resampled: false,
+            log_mean_weight: log_m,
+            log_relative_mean_weight: log_rel,
+            moves: MoveCounts::default(),
+        };
+        if n_eff < self.cfg.params.resample_threshold {
+            info.moves = self.resample_and_regularise(p, z.cps);
+            info.resampled = true;
+        }
+        self.last = Some(info);
+        Ok(info)
+    }
+
+    fn resample_and_regularise(&mut self, at: Point, nu: Real) -> MoveCounts {
+        let n = self.ps.len();
+        let u: Real = self.rng.random::<Real>() / n as Real;
+        let idx = low_variance(&self.w, u);
+        let ref_w: Vec<Real> = idx.iter().map(|&i| self.w[i]).collect();
+        let mut ps = self.ps.gather(&idx);
+        let c = &self.cfg;
+        let dissolved = jitter(&mut ps, &ref_w, &c.params, &c.region, &mut self.rng);
+        let (births, deaths) = birth_death(
+            &mut ps,
+            &c.params,
+            &c.region,
+            at,
+            nu,
+            c.height,
+            c.dead_time,
+            &mut self.rng,
+        );
+        self.ps = ps;
+        self.log_w.fill(-(n as Real).ln());
+        self.w.fill(1.0 / n as Real);
+        MoveCounts {
+            dissolved,
+            births,
+            deaths,
+        }
+    }
+
+    /// The estimate of §3.6 under the current weights.
+    pub fn estimate(&mut self) -> Estimate {
+        let e = estimate(&self.ps, &self.w, self.cfg.params.valid_variance);
+        if e.count_fallback {
+            self.fallbacks += 1;
+        }
+        e
+    }
+
+    /// The estimate without counting fallbacks.
+    pub fn peek_estimate(&self) -> Estimate {
+        estimate(&self.ps, &self.w, self.cfg.params.valid_variance)
+    }
+
+    /// Expected detected rate λ' of every particle at `p` (eqs. 6-7).
+    pub fn detected_rates_at(&self, p: Point, out: &mut [Real]) {
+        self.ps
+            .detected_rates_at(p, self.cfg.height, self.cfg.dead_time, out);
+    }
+
+    /// Weighted mean and standard deviation over the particles of the
+    /// expected detected rate at `p` (the curiosity of §5.5, eq. 14).
+    pub fn detected_rate_spread(&self, p: Point, scratch: &mut [Real]) -> (Real, Real) {
+        self.detected_rates_at(p, scratch);
+        let mut m = 0.0;
+        let mut m2 = 0.0;
+        for (&w, &l) in self.w.iter().zip(scratch.iter()) {
+            m += w * l;
+            m2 += w * l * l;
+        }
+        (m, (m2 - m * m).max(0.0).sqrt())
+    }
+
+    /// Entropy −Σ w ln w of the weights after a hypothetical reading `nu`
+    /// at `p`, on top of the current normalised weights (§5.4). The filter
+    /// is not changed.
+    pub fn entropy_after(&self, p: Point, nu: Real, rates: &mut [Real], log_w: &mut [Real]) -> Real {
+        log_w.copy_from_slice(&self.log_w);
+        self.add_log_kernel(p, nu, rates, log_w);
+        let m = log_w.iter().copied().fold(Real::NEG_INFINITY, Real::max);
+        let mut s = 0.0;
+        let mut sl = 0.0;
+        for &l in log_w.iter() {
+            let d = l - m;
+            let e = d.exp();
+            s += e;
+            sl += e * d;
+        }
+        // w_i = e_i / s, ln w_i = d_i − ln s: H = ln s − Σ e_i d_i / s.
+        s.ln() - sl / s
+    }
+
+    /// Entropy of the current weights.
+    pub fn entropy(&self) -> Real {
+        -self
+            .w
+            .iter()
+            .zip(&self.log_w)
+            .filter(|(w, _)| **w > 0.0)
+            .map(|(w, l)| w * l)
+            .sum::<Real>()
+    }
+
+    /// Posterior mean of the true rate λ (no dead time) at each of `points`,
+    /// using at most `max_particles` particles drawn systematically by
+    /// weight (for maps of the radiation field).
+    pub fn mean_true_rate_field(&self, points: &[Point], max_particles: usize) -> Vec<Real> {
+        let n = self.ps.len();
+        let m = max_particles.clamp(1, n);
+        let idx = low_variance(&self.w, 0.5 / m as Real * (m as Real / n as Real).min(1.0));
+        // Thin the N systematic picks to m evenly spaced ones.
+        let picked: Vec<usize> = (0..m).map(|k| idx[k * n / m]).collect();
+        let sub = self.ps.gather(&picked);
+        let mut out = vec![0.0; m];
+        let slots = sub.max_count();
+        points
+            .iter()
+            .map(|&p| {
+                sub.true_rates_at(p, self.cfg.height, slots, &mut out);
+                out.iter().sum::<Real>() / m as Real
+            })
+            .collect()
+    }
+}
+
+fn log_add_exp(a: Real, b: Real) -> Real {
+    if a == Real::NEG_INFINITY {
+        return b;
+    }
+    if b == Real::NEG_INFINITY {
+        return a;
+    }
+    let m = a.max(b);
+    m + ((a - m).exp() + (b - m).exp()).ln()
+}
