@@ -1,1 +1,14 @@
-//! radloc-planner
+//! Planners of radloc (Lazna & Zalud, §3; algorithm.md §4-6): the cell
+//! decomposition and visit counting, differential-drive kinematics, hard
+//! safety, the information-driven active planner (entropy-based local
+//! planner, curiosity-based global planner, obstacle repulsion and the
+//! switch between them) and the systematic (lawn-mower) survey.
+//!
+//! A planner is a component with one job ([`world::Planner::decide`]):
+//! choose the next action from the filter's state and the map, so that a
+//! better planner can be added beside this one and compared in a study.
+
+pub mod kinematics;
+pub mod world;
+
+pub use world::{Command, Decision, Map, Mode, Planner, Visits, World};
