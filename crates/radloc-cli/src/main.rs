@@ -1,1 +1,51 @@
-fn main() {}
+//! `radloc`: active localization of multiple radiation sources with a
+//! particle filter (Lazna & Zalud). See `radloc --help`.
+
+mod cmd_localize;
+mod cmd_scenario;
+mod cmd_study;
+mod cmd_survey;
+mod common;
+mod output;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+/// Find radioactive sources with a robot: a regularized particle filter
+/// and an information-driven planner (Lazna & Zalud), with the systematic
+/// survey, a simulator, Monte Carlo studies and a live mode.
+#[derive(Parser)]
+#[command(name = "radloc", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Simulate one survey on a scenario and localize the sources (the main job).
+    Survey(cmd_survey::Args),
+    /// Run the particle filter over recorded measurements (offline).
+    Localize(cmd_localize::Args),
+    /// Monte Carlo study over many simulated surveys: the paper's Table 2.
+    Study(cmd_study::Args),
+    /// Check a scenario file and describe it (area, free cells, sources).
+    Scenario(cmd_scenario::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Survey(a) => cmd_survey::run(a),
+        Command::Localize(a) => cmd_localize::run(a),
+        Command::Study(a) => cmd_study::run(a),
+        Command::Scenario(a) => cmd_scenario::run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("radloc: error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

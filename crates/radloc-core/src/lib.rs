@@ -12,6 +12,7 @@
 pub mod geometry;
 pub mod math;
 pub mod measurement;
+pub mod offset;
 pub mod physics;
 pub mod rng;
 pub mod scenario;

@@ -1,1 +1,53 @@
-fn main() {}
+//! Hot paths of the particle filter at N = 10^4 with the prior's source
+//! counts: one correction (all weights, normalisation, N_eff) and one
+//! resampling plus regularisation (jitter, dissolve, birth/death).
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use radloc_core::math::Point;
+use radloc_core::measurement::Measurement;
+use radloc_core::rng::{Stream, stream_rng};
+use radloc_core::scenario::Scenario;
+use radloc_filter::{FilterConfig, ParticleFilter};
+use std::hint::black_box;
+
+fn filter() -> ParticleFilter {
+    let s = Scenario::reference_site();
+    ParticleFilter::new(FilterConfig::from_scenario(&s), stream_rng(1, 0, Stream::Filter))
+}
+
+fn bench(c: &mut Criterion) {
+    let z = Measurement {
+        t: 0.0,
+        x: 10.0,
+        y: 6.0,
+        heading: None,
+        cps: 900.0,
+    };
+    // Correction only: keep N_eff above N_thr by resetting the weights.
+    let base = filter();
+    c.bench_function("correction N=1e4 (prior counts)", |b| {
+        b.iter_batched_ref(
+            || base.clone(),
+            |pf| {
+                // A huge threshold-free step: resample_threshold = 0 disables resampling.
+                black_box(pf.correct_only(black_box(&z)))
+            },
+            criterion::BatchSize::LargeInput,
+        )
+    });
+    c.bench_function("resample+regularise N=1e4 (prior counts)", |b| {
+        b.iter_batched_ref(
+            || {
+                let mut pf = base.clone();
+                pf.correct_only(&z);
+                pf
+            },
+            |pf| black_box(pf.resample_now(Point::new(z.x, z.y), z.cps)),
+            criterion::BatchSize::LargeInput,
+        )
+    });
+    c.bench_function("estimate N=1e4 (prior counts)", |b| b.iter(|| black_box(base.peek_estimate())));
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

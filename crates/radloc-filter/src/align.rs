@@ -12,6 +12,35 @@ use radloc_core::math::Real;
 /// Largest source count matched exhaustively (4! = 24 permutations).
 pub const EXHAUSTIVE_MAX: usize = 4;
 
+/// All permutations of 0..k, for k ≤ [`EXHAUSTIVE_MAX`].
+fn permutations(k: usize) -> &'static [[u8; EXHAUSTIVE_MAX]] {
+    use std::sync::OnceLock;
+    static TABLES: OnceLock<Vec<Vec<[u8; EXHAUSTIVE_MAX]>>> = OnceLock::new();
+    let t = TABLES.get_or_init(|| {
+        (0..=EXHAUSTIVE_MAX)
+            .map(|k| {
+                let mut out = Vec::new();
+                let mut cur = [0u8; EXHAUSTIVE_MAX];
+                fn rec(slot: usize, k: usize, used: u8, cur: &mut [u8; EXHAUSTIVE_MAX], out: &mut Vec<[u8; EXHAUSTIVE_MAX]>) {
+                    if slot == k {
+                        out.push(*cur);
+                        return;
+                    }
+                    for s in 0..k {
+                        if used & (1 << s) == 0 {
+                            cur[slot] = s as u8;
+                            rec(slot + 1, k, used | (1 << s), cur, out);
+                        }
+                    }
+                }
+                rec(0, k, 0, &mut cur, &mut out);
+                out
+            })
+            .collect()
+    });
+    &t[k]
+}
+
 /// The permutation of one particle's `k` sources onto `k` reference
 /// positions: `out[slot] = source index` minimising Σ‖s − ref_slot‖².
 pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut [usize]) {
@@ -23,38 +52,35 @@ pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut
         let dy = src[a].1 - reference[b].1;
         dx * dx + dy * dy
     };
+    if k <= 1 {
+        if k == 1 {
+            out[0] = 0;
+        }
+        return;
+    }
     if k <= EXHAUSTIVE_MAX {
-        let mut best = Real::INFINITY;
-        let mut cur = [0usize; EXHAUSTIVE_MAX];
-        let mut used = [false; EXHAUSTIVE_MAX];
-        fn rec(
-            slot: usize,
-            k: usize,
-            acc: Real,
-            cost: &dyn Fn(usize, usize) -> Real,
-            cur: &mut [usize; EXHAUSTIVE_MAX],
-            used: &mut [bool; EXHAUSTIVE_MAX],
-            best: &mut Real,
-            out: &mut [usize],
-        ) {
-            if acc >= *best {
-                return;
-            }
-            if slot == k {
-                *best = acc;
-                out.copy_from_slice(&cur[..k]);
-                return;
-            }
-            for s in 0..k {
-                if !used[s] {
-                    used[s] = true;
-                    cur[slot] = s;
-                    rec(slot + 1, k, acc + cost(s, slot), cost, cur, used, best, out);
-                    used[s] = false;
-                }
+        // cost[slot][source], then every permutation.
+        let mut c = [[0.0; EXHAUSTIVE_MAX]; EXHAUSTIVE_MAX];
+        for (slot, row) in c.iter_mut().enumerate().take(k) {
+            for (a, v) in row.iter_mut().enumerate().take(k) {
+                *v = cost(a, slot);
             }
         }
-        rec(0, k, 0.0, &cost, &mut cur, &mut used, &mut best, out);
+        let mut best = Real::INFINITY;
+        let mut best_p = &permutations(k)[0];
+        for p in permutations(k) {
+            let mut total = 0.0;
+            for slot in 0..k {
+                total += c[slot][p[slot] as usize];
+            }
+            if total < best {
+                best = total;
+                best_p = p;
+            }
+        }
+        for slot in 0..k {
+            out[slot] = best_p[slot] as usize;
+        }
     } else {
         let mut src_used = vec![false; k];
         let mut ref_used = vec![false; k];

@@ -257,6 +257,24 @@ impl ParticleFilter {
         Ok(info)
     }
 
+    /// The correction of §3.3 alone (no resampling): for benchmarks and
+    /// diagnostics. Returns N_eff.
+    pub fn correct_only(&mut self, z: &Measurement) -> Real {
+        let mut rates = std::mem::take(&mut self.scratch);
+        let mut log_w = std::mem::take(&mut self.log_w);
+        self.add_log_kernel(z.position(), z.cps, &mut rates, &mut log_w);
+        let (_, n_eff) = Self::normalise(&mut log_w, &mut self.w);
+        self.log_w = log_w;
+        self.scratch = rates;
+        n_eff
+    }
+
+    /// Resampling and regularisation of §3.4-3.5 now, with births near
+    /// (`at`, `nu`): for benchmarks and diagnostics.
+    pub fn resample_now(&mut self, at: Point, nu: Real) -> MoveCounts {
+        self.resample_and_regularise(at, nu)
+    }
+
     fn resample_and_regularise(&mut self, at: Point, nu: Real) -> MoveCounts {
         let n = self.ps.len();
         let u: Real = self.rng.random::<Real>() / n as Real;

@@ -8,7 +8,17 @@
 //! choose the next action from the filter's state and the map, so that a
 //! better planner can be added beside this one and compared in a study.
 
+pub mod active;
+pub mod global;
 pub mod kinematics;
+pub mod local;
+pub mod navigation;
+pub mod repulsion;
+pub mod safety;
+pub mod start;
+pub mod switch;
 pub mod world;
 
+pub use active::ActivePlanner;
 pub use world::{Command, Decision, Map, Mode, Planner, Visits, World};
+pub mod systematic;

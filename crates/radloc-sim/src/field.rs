@@ -72,8 +72,11 @@ impl BackgroundField {
         let mut rng = stream_rng(params.field_seed, 0, Stream::Field);
         let inv_l = 1.0 / params.variation_length;
         let m = FIELD_FEATURES;
-        let (mut wx, mut wy, mut phase) =
-            (Vec::with_capacity(m), Vec::with_capacity(m), Vec::with_capacity(m));
+        let (mut wx, mut wy, mut phase) = (
+            Vec::with_capacity(m),
+            Vec::with_capacity(m),
+            Vec::with_capacity(m),
+        );
         for _ in 0..m {
             let nx: Real = StandardNormal.sample(&mut rng);
             let ny: Real = StandardNormal.sample(&mut rng);

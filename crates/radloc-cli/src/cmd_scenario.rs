@@ -1,0 +1,68 @@
+//! `radloc scenario`: check a scenario and describe it.
+
+use crate::common::ScenarioArgs;
+use anyhow::Result;
+use serde_json::json;
+use std::process::ExitCode;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    /// Print JSON instead of the description.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(a: Args) -> Result<ExitCode> {
+    let s = a.scenario.load()?;
+    let cells = s.cells();
+    let obstacle_areas = s.region.obstacle_areas();
+    if a.json {
+        let v = json!({
+            "name": s.name,
+            "origin": s.origin,
+            "area_m2": s.region.area(),
+            "free_area_m2": s.region.free_area(),
+            "obstacle_areas_m2": obstacle_areas,
+            "free_cells": cells.len(),
+            "cell_size_m": s.survey.cell_size,
+            "vertices": s.region.boundary().iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
+            "obstacles": s.region.obstacles().iter()
+                .map(|o| o.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>()).collect::<Vec<_>>(),
+            "sources": s.sources.iter().map(|t| json!({
+                "label": t.label, "x": t.position.x, "y": t.position.y,
+                "intensity": t.intensity, "nuclide": t.nuclide, "activity_mbq": t.activity_mbq,
+            })).collect::<Vec<_>>(),
+            "valid": true,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("scenario   {} ({})", s.name, s.origin);
+        if !s.description.is_empty() {
+            println!("           {}", s.description);
+        }
+        println!("area       {:.1} m² inside the boundary, {:.1} m² free", s.region.area(), s.region.free_area());
+        println!("boundary   {} vertices", s.region.boundary().len());
+        let oa: Vec<String> = obstacle_areas.iter().map(|a| format!("{a:.2}")).collect();
+        println!("obstacles  {} ({} m²)", obstacle_areas.len(), if oa.is_empty() { "-".into() } else { oa.join(", ") });
+        println!("cells      {} free at {} m", cells.len(), s.survey.cell_size);
+        if s.sources.is_empty() {
+            println!("sources    none given");
+        } else {
+            println!("sources    {}", s.sources.len());
+            for t in &s.sources {
+                println!(
+                    "  {:<4} ({:6.2}, {:6.2}) m  {:>9.0} cps at 1 m{}",
+                    t.label,
+                    t.position.x,
+                    t.position.y,
+                    t.intensity,
+                    t.nuclide.as_deref().map(|n| format!("  {n}")).unwrap_or_default()
+                );
+            }
+        }
+        println!("valid      yes");
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,70 @@
+//! `radloc survey`: simulate one survey and localize the sources.
+
+use crate::common::{RunArgs, ScenarioArgs};
+use crate::output::{print_summary, summary_of, write_files};
+use anyhow::{Result, bail};
+use radloc_planner::active::ActivePlanner;
+use radloc_sim::survey::{ActiveOptions, NoObserver, PlannerKind, RunSeed, run_active, run_systematic};
+use std::process::ExitCode;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    pub scenario: ScenarioArgs,
+    #[command(flatten)]
+    pub run: RunArgs,
+    /// Which survey: the information-driven planner or the lawn-mower path.
+    #[arg(long, default_value = "active", value_parser = ["active", "systematic", "systematic-reversed"])]
+    pub planner: String,
+    /// Boundary vertex to start the active survey from (default: drawn from the seed).
+    #[arg(long, value_name = "K")]
+    pub start: Option<usize>,
+    /// The paper's no-source case: readings are Gaussian noise N(500, 70²).
+    #[arg(long)]
+    pub no_sources: bool,
+}
+
+pub fn run(a: Args) -> Result<ExitCode> {
+    let scenario = a.scenario.load()?;
+    let kind = PlannerKind::parse(&a.planner).expect("clap checked the value");
+    if let Some(k) = a.start {
+        let n = scenario.region.boundary().len();
+        if k >= n {
+            bail!("--start {k}: the boundary has {n} vertices (0..{})", n - 1);
+        }
+    }
+    let out = a.run.out_dir()?;
+    let seed = RunSeed { seed: a.run.seed, run: 0 };
+    let run = match kind {
+        PlannerKind::Active => {
+            let opts = ActiveOptions {
+                seed,
+                no_sources: a.no_sources,
+                start_vertex: a.start,
+            };
+            let planner = Box::new(ActivePlanner::new());
+            run_active(&scenario, &opts, planner, &mut NoObserver)?
+        }
+        PlannerKind::Systematic | PlannerKind::SystematicReversed => run_systematic(
+            &scenario,
+            seed,
+            seed,
+            kind == PlannerKind::SystematicReversed,
+            a.no_sources,
+            &mut NoObserver,
+        )?,
+    };
+    let s = summary_of(&run, &scenario);
+    if let Some(dir) = &out {
+        write_files(dir, &s, &run, true)?;
+    }
+    if a.run.json {
+        println!("{}", serde_json::to_string_pretty(&s)?);
+    } else {
+        print_summary(&s);
+        if let Some(dir) = &out {
+            println!("files      {}", dir.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}

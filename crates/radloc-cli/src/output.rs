@@ -1,0 +1,92 @@
+//! Human and machine output of one survey, and the files of `--out`.
+
+use anyhow::{Context, Result};
+use radloc_core::Scenario;
+use radloc_sim::csv_io::write_measurements;
+use radloc_sim::summary::Summary;
+use radloc_sim::survey::SurveyRun;
+use std::path::Path;
+
+pub fn summary_of(run: &SurveyRun, scenario: &Scenario) -> Summary {
+    let pos: Vec<(f64, f64)> = scenario.sources.iter().map(|s| (s.position.x, s.position.y)).collect();
+    Summary::of(run, &scenario.name, &pos)
+}
+
+/// Writes summary.json (and measurements.csv when `with_measurements`).
+pub fn write_files(dir: &Path, s: &Summary, run: &SurveyRun, with_measurements: bool) -> Result<()> {
+    let p = dir.join("summary.json");
+    std::fs::write(&p, serde_json::to_string_pretty(s)? + "\n")
+        .with_context(|| format!("cannot write {}", p.display()))?;
+    if with_measurements {
+        let p = dir.join("measurements.csv");
+        write_measurements(&p, &run.measurements).with_context(|| format!("cannot write {}", p.display()))?;
+    }
+    Ok(())
+}
+
+fn fmt_opt<T: std::fmt::Display>(v: Option<T>) -> String {
+    v.map(|x| x.to_string()).unwrap_or_else(|| "-".into())
+}
+
+/// The terminal summary.
+pub fn print_summary(s: &Summary) {
+    let state = if s.capped {
+        "capped (not every cell visited)"
+    } else if s.completed {
+        "completed (every cell visited)"
+    } else {
+        "all measurements used"
+    };
+    println!("{} survey on {}, seed {}: {} iterations, {}", s.planner, s.scenario, s.seed, s.iterations, state);
+    if let Some(v) = s.start_vertex {
+        println!("start      boundary vertex {v}");
+    }
+    let modes: Vec<String> = s.modes.iter().map(|m| format!("{} {}", m.mode, m.iterations)).collect();
+    println!("modes      {}", modes.join(", "));
+    println!("cells      {}/{} visited", s.visited_cells, s.free_cells);
+    println!(
+        "estimate   E[r] = {:.3}, background {:.0} cps, {} source(s)",
+        s.expected_source_count,
+        s.estimated_background,
+        s.estimated_sources.len()
+    );
+    for (k, e) in s.estimated_sources.iter().enumerate() {
+        println!(
+            "  #{:<2} ({:6.2}, {:6.2}) m  {:>8.0} cps at 1 m  var ({:.3}, {:.3}) m²  {}",
+            k + 1,
+            e.x,
+            e.y,
+            e.intensity,
+            e.var_x,
+            e.var_y,
+            if e.valid { "valid" } else { "not valid" }
+        );
+    }
+    if let Some(truth) = &s.truth {
+        println!("truth      localized at the end / error / first localizing iteration / share");
+        for t in truth {
+            println!(
+                "  {:<4} ({:6.2}, {:6.2}) m  {:<3}  {:>7}  {:>5}  {:>5.1} %{}",
+                t.label,
+                t.x,
+                t.y,
+                if t.localized { "yes" } else { "no" },
+                t.error_m.map(|e| format!("{e:.2} m")).unwrap_or_else(|| "-".into()),
+                fmt_opt(t.first_localized_iteration),
+                100.0 * t.localized_fraction,
+                if !t.localized && t.ever_localized { "  (localized earlier, lost)" } else { "" }
+            );
+        }
+        println!(
+            "           false positives at the end {}, duplicates {}, false positive rate {:.1} %",
+            s.false_positives,
+            s.duplicates,
+            100.0 * s.false_positive_rate
+        );
+    } else {
+        println!("           false positives at the end: {}", s.false_positives);
+    }
+    if s.safety_violations > 0 {
+        println!("WARNING    {} steps left the free region", s.safety_violations);
+    }
+}

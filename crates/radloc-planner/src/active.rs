@@ -1,0 +1,356 @@
+//! The active planner of the paper (§"Control algorithm"; algorithm.md §5):
+//! the switch ([`switch`](crate::switch)) picks the entropy-based local
+//! planner ([`local`](crate::local)) or the curiosity-based global planner
+//! ([`global`](crate::global)); each gives a criterion f(u) over the
+//! feasible candidate actions ([`safety`](crate::safety)), and the action
+//! taken is
+//!
+//! ```text
+//! argmin over feasible u of  a·f(u) + b·g(u)
+//! ```
+//!
+//! with g the obstacle repulsion ([`repulsion`](crate::repulsion)). Ties go
+//! to the earlier action of `robot.actions`. When no forward action is
+//! feasible the robot turns in place: towards the steering point in global
+//! mode, towards the nearer opening in local mode.
+//!
+//! The global planner's sub-goal is kept until the robot enters its cell
+//! or it becomes visited, and is recomputed whenever the global planner
+//! resumes after local steps. The curiosity of the cells (one pass over the
+//! particles per free cell) is computed only when a sub-goal is chosen and
+//! the robot's own cell is not the answer.
+
+use crate::global::{self, NextBest};
+use crate::local::{self, EntropyScratch};
+use crate::navigation::{Field, NavGrid};
+use crate::repulsion::repulsion;
+use crate::safety::{self, Candidate};
+use crate::switch::{self, SwitchReason};
+use crate::world::{Command, Decision, Mode, Planner, World};
+use radloc_core::math::{Point, Real};
+
+/// How the curiosity of the cells is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CuriosityThreads {
+    /// On the calling thread (default: a study already runs one survey per
+    /// core).
+    #[default]
+    Single,
+    /// Cells shared out over the rayon pool (one survey at a time).
+    Rayon,
+}
+
+/// Where the global planner steers when the straight segment to the
+/// sub-goal's centre leaves the free region.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Steering {
+    /// algorithm.md §5.5: the centre of the next cell on the A* path
+    /// ([`global::steering_point`]). Circles behind obstacles.
+    NextCell,
+    /// Default (Deviation, [`navigation`](crate::navigation)): the farthest
+    /// visible point of the shortest free path to the sub-goal's centre.
+    #[default]
+    Lookahead,
+}
+
+/// One candidate's scores in the last decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Scored {
+    pub candidate: Candidate,
+    /// The planner's criterion, rescaled (entropy or distance).
+    pub f: Real,
+    /// The repulsion.
+    pub g: Real,
+    /// a·f + b·g.
+    pub total: Real,
+}
+
+/// What the last decision looked at, for observers and figures.
+#[derive(Debug, Clone, Default)]
+pub struct DecisionInfo {
+    pub reason: Option<SwitchReason>,
+    /// The feasible candidates with their scores (empty on a turn in place).
+    pub scored: Vec<Scored>,
+    /// The global planner's steering point.
+    pub steer: Option<Point>,
+    /// The global planner's last choice of sub-goal (when made this step).
+    pub next_best: Option<NextBest>,
+    /// Whether the curiosity was computed this step.
+    pub curiosity_computed: bool,
+}
+
+/// Counters over a survey.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ActiveStats {
+    pub local: usize,
+    pub global: usize,
+    pub turns_in_place: usize,
+    /// Decisions that computed the curiosity.
+    pub curiosity_passes: usize,
+    /// Sub-goals chosen.
+    pub subgoals: usize,
+}
+
+/// The active planner (see the module docs).
+///
+/// ```
+/// use radloc_planner::active::ActivePlanner;
+/// use radloc_planner::Planner;
+///
+/// let p = ActivePlanner::new();
+/// assert_eq!(p.name(), "active");
+/// ```
+#[derive(Debug, Clone)]
+pub struct ActivePlanner {
+    threads: CuriosityThreads,
+    steering: Steering,
+    /// Longest distance (m) from the robot to the steering point; None: no limit.
+    carrot: Option<Real>,
+    nav: Option<NavGrid>,
+    field: Option<Field>,
+    subgoal: Option<usize>,
+    last_mode: Option<Mode>,
+    /// Curiosity per free cell, from the last sub-goal choice.
+    curiosity: Vec<Real>,
+    rates: Vec<Real>,
+    entropy: EntropyScratch,
+    candidates: Vec<Candidate>,
+    f: Vec<Real>,
+    points: Vec<Point>,
+    info: DecisionInfo,
+    stats: ActiveStats,
+}
+
+/// Default longest distance from the robot to the steering point (m).
+pub const DEFAULT_CARROT: Real = 1.5;
+
+impl Default for ActivePlanner {
+    fn default() -> Self {
+        Self {
+            threads: CuriosityThreads::default(),
+            steering: Steering::default(),
+            carrot: Some(DEFAULT_CARROT),
+            nav: None,
+            field: None,
+            subgoal: None,
+            last_mode: None,
+            curiosity: Vec::new(),
+            rates: Vec::new(),
+            entropy: EntropyScratch::default(),
+            candidates: Vec::new(),
+            f: Vec::new(),
+            points: Vec::new(),
+            info: DecisionInfo::default(),
+            stats: ActiveStats::default(),
+        }
+    }
+}
+
+impl ActivePlanner {
+    /// A planner with the parameters of the map it is given at each decision.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Chooses how the curiosity is computed.
+    pub fn with_curiosity_threads(mut self, threads: CuriosityThreads) -> Self {
+        self.threads = threads;
+        self
+    }
+
+    /// Limits the distance from the robot to the steering point (m); the
+    /// point is pulled in along the (free) segment to it. None: no limit.
+    pub fn with_carrot(mut self, carrot: Option<Real>) -> Self {
+        self.carrot = carrot;
+        self
+    }
+
+    /// Chooses the steering rule behind obstacles.
+    pub fn with_steering(mut self, steering: Steering) -> Self {
+        self.steering = steering;
+        self
+    }
+
+    /// The current sub-goal cell.
+    pub fn subgoal(&self) -> Option<usize> {
+        self.subgoal
+    }
+
+    /// Curiosity per free cell as last computed (empty before the first).
+    pub fn curiosity(&self) -> &[Real] {
+        &self.curiosity
+    }
+
+    /// What the last decision looked at.
+    pub fn last_info(&self) -> &DecisionInfo {
+        &self.info
+    }
+
+    pub fn stats(&self) -> ActiveStats {
+        self.stats
+    }
+
+    /// Keeps or chooses the sub-goal; returns the steering point.
+    fn global_target(&mut self, world: &World<'_>) -> Option<Point> {
+        let map = world.map;
+        let robot = world.pose.position();
+        let resumed = self.last_mode != Some(Mode::Global);
+        let keep = !resumed
+            && self
+                .subgoal
+                .is_some_and(|g| !world.visits.is_visited(g) && map.cells.free_cell_of(robot) != Some(g));
+        if !keep {
+            if global::needs_curiosity(&map.cells, world.visits, robot) {
+                match self.threads {
+                    CuriosityThreads::Single => {
+                        global::curiosity(world.filter, map.cells.centres(), &mut self.rates, &mut self.curiosity)
+                    }
+                    CuriosityThreads::Rayon => {
+                        global::curiosity_parallel(world.filter, map.cells.centres(), &mut self.curiosity)
+                    }
+                }
+                self.info.curiosity_computed = true;
+                self.stats.curiosity_passes += 1;
+            }
+            let nb = global::next_best_cell(
+                &map.cells,
+                world.visits,
+                robot,
+                &self.curiosity,
+                map.planner.eight_connected,
+            );
+            self.subgoal = nb.as_ref().map(|n| n.cell);
+            if nb.is_some() {
+                self.stats.subgoals += 1;
+            }
+            self.info.next_best = nb;
+        }
+        let g = self.subgoal?;
+        let steer = match self.steering {
+            Steering::NextCell => global::steering_point(map, robot, g, &self.curiosity),
+            Steering::Lookahead => self.lookahead(world, g),
+        };
+        let steer = match self.carrot {
+            Some(l) if robot.dist(steer) > l => robot + (steer - robot) * (l / robot.dist(steer)),
+            _ => steer,
+        };
+        self.info.steer = Some(steer);
+        Some(steer)
+    }
+
+    /// The look-ahead point towards sub-goal `g`'s centre; the navigation
+    /// grid is built at the first need, the distance field once per goal.
+    fn lookahead(&mut self, world: &World<'_>, g: usize) -> Point {
+        let map = world.map;
+        let robot = world.pose.position();
+        let goal = map.cells.centres()[g];
+        if map.region.segment_is_free(robot, goal) {
+            return goal;
+        }
+        let p = &map.planner;
+        let nav = self
+            .nav
+            .get_or_insert_with(|| NavGrid::new(&map.region, p.boundary_radius, p.obstacle_radius));
+        if self.field.as_ref().is_none_or(|f| f.goal != goal) {
+            self.field = Some(nav.field(&map.region, goal));
+        }
+        let field = self.field.as_ref().expect("just set");
+        nav.lookahead(&map.region, field, robot).unwrap_or(goal)
+    }
+}
+
+impl Planner for ActivePlanner {
+    fn name(&self) -> &str {
+        "active"
+    }
+
+    fn decide(&mut self, world: &World<'_>) -> Decision {
+        let map = world.map;
+        let pose = world.pose;
+        self.info.scored.clear();
+        self.info.steer = None;
+        self.info.next_best = None;
+        self.info.curiosity_computed = false;
+
+        let reason = switch::switch(map, pose.position(), world.visits, world.step);
+        self.info.reason = Some(reason);
+        let mode = reason.mode();
+        let steer = match mode {
+            Mode::Global => self.global_target(world),
+            _ => None,
+        };
+        self.last_mode = Some(mode);
+        match mode {
+            Mode::Global => self.stats.global += 1,
+            _ => self.stats.local += 1,
+        }
+        let subgoal = if mode == Mode::Global { self.subgoal } else { None };
+
+        safety::feasible_candidates(map, pose, &mut self.candidates);
+        if self.candidates.is_empty() {
+            self.stats.turns_in_place += 1;
+            let command = match steer {
+                Some(t) => safety::turn_towards(pose, t, map.robot.turn_rate),
+                None => safety::turn_towards_opening(map, pose),
+            };
+            return Decision {
+                command,
+                mode,
+                turn_in_place: true,
+                subgoal,
+            };
+        }
+
+        self.points.clear();
+        self.points.extend(self.candidates.iter().map(|c| c.end.position()));
+        match (mode, steer) {
+            (Mode::Global, Some(t)) => {
+                self.f.clear();
+                self.f.extend(self.points.iter().map(|p| p.dist(t)));
+                local::rescale(&mut self.f, radloc_core::scenario::EntropyScaling::Max);
+            }
+            (Mode::Global, None) => {
+                // Every cell visited: only the repulsion counts.
+                self.f.clear();
+                self.f.resize(self.points.len(), 0.0);
+            }
+            _ => {
+                local::entropies(
+                    world.filter,
+                    world.estimate,
+                    &map.detector,
+                    &self.points,
+                    &mut self.entropy,
+                    &mut self.f,
+                );
+                local::rescale(&mut self.f, map.planner.entropy_scaling);
+            }
+        }
+        let (a, b) = (map.planner.a, map.planner.b);
+        let (rr, ro) = (map.planner.boundary_radius, map.planner.obstacle_radius);
+        let mut best = 0;
+        for (k, (c, &f)) in self.candidates.iter().zip(&self.f).enumerate() {
+            let g = repulsion(&map.region, c.end.position(), rr, ro);
+            let total = a * f + b * g;
+            self.info.scored.push(Scored {
+                candidate: *c,
+                f,
+                g,
+                total,
+            });
+            if total < self.info.scored[best].total {
+                best = k;
+            }
+        }
+        let c = self.candidates[best];
+        Decision {
+            command: Command {
+                v: c.command.v,
+                omega: c.command.omega,
+            },
+            mode,
+            turn_in_place: false,
+            subgoal,
+        }
+    }
+}

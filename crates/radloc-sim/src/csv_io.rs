@@ -1,0 +1,190 @@
+//! The measurements file (interface.md): a header row, then one row per
+//! sample, `t,x,y,cps` (s, m, m, cps), with optional extra columns
+//! (`heading` is used when present; others are ignored). Rows must be in
+//! time order. Every error names the file, the line and the problem.
+
+use radloc_core::math::Real;
+use radloc_core::measurement::Measurement;
+use std::io::Write;
+use std::path::Path;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum CsvError {
+    #[error("{file}: cannot read: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}: {message}")]
+    Row {
+        file: String,
+        line: u64,
+        message: String,
+    },
+    #[error("{file}: {message}")]
+    File { file: String, message: String },
+}
+
+/// Reads a measurements CSV.
+pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>, CsvError> {
+    let file = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {
+        file: file.clone(),
+        source,
+    })?;
+    parse_measurements(&text, &file)
+}
+
+/// Parses measurements CSV text; `file` names it in errors.
+pub fn parse_measurements(text: &str, file: &str) -> Result<Vec<Measurement>, CsvError> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .trim(csv::Trim::All)
+        .comment(Some(b'#'))
+        .flexible(false)
+        .from_reader(text.as_bytes());
+    let headers = rdr
+        .headers()
+        .map_err(|e| CsvError::File {
+            file: file.into(),
+            message: format!("cannot read the header row: {e}"),
+        })?
+        .clone();
+    let col = |name: &str| headers.iter().position(|h| h.eq_ignore_ascii_case(name));
+    let mut idx = [0usize; 4];
+    for (k, name) in ["t", "x", "y", "cps"].iter().enumerate() {
+        idx[k] = col(name).ok_or_else(|| CsvError::File {
+            file: file.into(),
+            message: format!(
+                "missing column `{name}` (the header must name t, x, y, cps; found: {})",
+                headers.iter().collect::<Vec<_>>().join(", ")
+            ),
+        })?;
+    }
+    let heading = col("heading");
+    let mut out: Vec<Measurement> = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map(|p| p.line()).unwrap_or(0);
+            CsvError::Row {
+                file: file.into(),
+                line,
+                message: e.to_string(),
+            }
+        })?;
+        let line = rec.position().map(|p| p.line()).unwrap_or(0);
+        let err = |message: String| CsvError::Row {
+            file: file.into(),
+            line,
+            message,
+        };
+        let num = |k: usize, name: &str| -> Result<Real, CsvError> {
+            let s = rec.get(k).unwrap_or("");
+            let v: Real = s
+                .parse()
+                .map_err(|_| err(format!("`{name}` is not a number: {s:?}")))?;
+            if !v.is_finite() {
+                return Err(err(format!("`{name}` is not finite: {s:?}")));
+            }
+            Ok(v)
+        };
+        let t = num(idx[0], "t")?;
+        let x = num(idx[1], "x")?;
+        let y = num(idx[2], "y")?;
+        let cps = num(idx[3], "cps")?;
+        if cps < 0.0 {
+            return Err(err(format!("`cps` must not be negative: {cps}")));
+        }
+        let heading = match heading {
+            Some(k) if !rec.get(k).unwrap_or("").is_empty() => Some(num(k, "heading")?),
+            _ => None,
+        };
+        if let Some(prev) = out.last()
+            && t <= prev.t
+        {
+            return Err(err(format!(
+                "rows out of time order: t = {t} is not after the previous row's t = {}",
+                prev.t
+            )));
+        }
+        out.push(Measurement {
+            t,
+            x,
+            y,
+            heading,
+            cps,
+        });
+    }
+    if out.is_empty() {
+        return Err(CsvError::File {
+            file: file.into(),
+            message: "no measurements".into(),
+        });
+    }
+    Ok(out)
+}
+
+/// Writes measurements as CSV (`t,x,y,heading,cps`); numbers round-trip exactly.
+pub fn write_measurements(path: &Path, ms: &[Measurement]) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "t,x,y,heading,cps")?;
+    for m in ms {
+        match m.heading {
+            Some(h) => writeln!(w, "{},{},{},{},{}", m.t, m.x, m.y, h, m.cps)?,
+            None => writeln!(w, "{},{},{},,{}", m.t, m.x, m.y, m.cps)?,
+        }
+    }
+    w.flush()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err(text: &str) -> String {
+        parse_measurements(text, "m.csv").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn reads_with_extra_columns_in_any_order() {
+        let ms = parse_measurements("x,y,t,cps,lat\n1,2,0,500,49.1\n1.5,2,1,510.5,49.1\n", "m.csv").unwrap();
+        assert_eq!(ms.len(), 2);
+        assert_eq!(ms[1].cps, 510.5);
+        assert_eq!(ms[1].t, 1.0);
+        assert_eq!(ms[0].heading, None);
+    }
+
+    #[test]
+    fn missing_column() {
+        let e = err("t,x,cps\n0,1,500\n");
+        assert!(e.starts_with("m.csv:") && e.contains("missing column `y`"), "{e}");
+    }
+
+    #[test]
+    fn non_numeric_nan_negative() {
+        let e = err("t,x,y,cps\n0,1,2,500\n1,1,2,abc\n");
+        assert!(e.starts_with("m.csv:3:") && e.contains("not a number"), "{e}");
+        let e = err("t,x,y,cps\n0,1,2,NaN\n");
+        assert!(e.starts_with("m.csv:2:") && e.contains("not finite"), "{e}");
+        let e = err("t,x,y,cps\n0,1,2,-3\n");
+        assert!(e.starts_with("m.csv:2:") && e.contains("negative"), "{e}");
+    }
+
+    #[test]
+    fn out_of_time_order() {
+        let e = err("t,x,y,cps\n0,1,2,500\n2,1,2,500\n1,1,2,500\n");
+        assert!(e.starts_with("m.csv:4:") && e.contains("time order"), "{e}");
+    }
+
+    #[test]
+    fn round_trip() {
+        let ms = vec![Measurement { t: 0.1, x: 1.0 / 3.0, y: 2.7, heading: Some(0.3), cps: 612.25 }];
+        let dir = std::env::temp_dir().join(format!("radloc-csv-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("m.csv");
+        write_measurements(&p, &ms).unwrap();
+        assert_eq!(read_measurements(&p).unwrap(), ms);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

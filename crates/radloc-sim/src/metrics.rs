@@ -1,0 +1,198 @@
+//! Evaluation against the truth (algorithm.md §8, the paper's Table 2).
+//!
+//! Per iteration: a source is *localized* when at least one valid
+//! hypothesis lies within [`LOCALIZATION_RADIUS`] of it (its error is the
+//! distance to the nearest one); a valid hypothesis with no source within
+//! that radius is a *false positive*; a valid hypothesis within the radius
+//! of a source that another valid hypothesis is nearer to, and nearest to
+//! no source, is a *duplicate* (not a false positive, counted apart).
+
+use radloc_core::math::{Point, Real};
+use serde::{Deserialize, Serialize};
+
+/// Radius (m) within which a valid hypothesis localizes a source.
+pub const LOCALIZATION_RADIUS: Real = 1.5;
+
+/// The score of one iteration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IterationScore {
+    /// Per true source: the error (m) when localized.
+    pub errors: Vec<Option<Real>>,
+    pub valid: usize,
+    pub false_positives: usize,
+    pub duplicates: usize,
+}
+
+/// Scores the valid hypotheses `valid` against the true sources `truth`.
+pub fn score_iteration(valid: &[Point], truth: &[Point], radius: Real) -> IterationScore {
+    let errors: Vec<Option<Real>> = truth
+        .iter()
+        .map(|s| {
+            valid
+                .iter()
+                .map(|h| h.dist(*s))
+                .filter(|&d| d <= radius)
+                .min_by(|a, b| a.total_cmp(b))
+        })
+        .collect();
+    // The hypothesis nearest to each source (within the radius).
+    let nearest: Vec<Option<usize>> = truth
+        .iter()
+        .map(|s| {
+            (0..valid.len())
+                .filter(|&k| valid[k].dist(*s) <= radius)
+                .min_by(|&a, &b| valid[a].dist(*s).total_cmp(&valid[b].dist(*s)).then(a.cmp(&b)))
+        })
+        .collect();
+    let mut fp = 0;
+    let mut dup = 0;
+    for (k, h) in valid.iter().enumerate() {
+        let near_any = truth.iter().any(|s| h.dist(*s) <= radius);
+        if !near_any {
+            fp += 1;
+        } else if !nearest.contains(&Some(k)) {
+            dup += 1;
+        }
+    }
+    IterationScore {
+        errors,
+        valid: valid.len(),
+        false_positives: fp,
+        duplicates: dup,
+    }
+}
+
+/// Per run and source (algorithm.md §8).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SourceRunMetrics {
+    pub label: String,
+    pub ever_localized: bool,
+    pub localized_at_end: bool,
+    /// First localizing iteration (from 1).
+    pub first_localized_iteration: Option<usize>,
+    /// Localizing iterations / total iterations.
+    pub localized_fraction: Real,
+    /// Error at the final iteration, when localized there.
+    pub final_error_m: Option<Real>,
+    /// Errors of every localizing iteration.
+    pub errors: Vec<Real>,
+}
+
+/// Per run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunMetrics {
+    pub iterations: usize,
+    pub sources: Vec<SourceRunMetrics>,
+    /// Σ over iterations of false positives.
+    pub false_positives: usize,
+    /// Σ over iterations of valid hypotheses.
+    pub valid_hypotheses: usize,
+    /// Iterations with at least one false positive.
+    pub iterations_with_false_positive: usize,
+    /// Σ over iterations of duplicates.
+    pub duplicates: usize,
+    /// First iteration at which every source has been localized at least once.
+    pub iterations_to_localize_all: Option<usize>,
+    /// False positives and duplicates at the final iteration.
+    pub final_false_positives: usize,
+    pub final_duplicates: usize,
+}
+
+/// Folds per-iteration scores (iteration 1 first) into run metrics.
+pub fn run_metrics(labels: &[String], scores: &[IterationScore]) -> RunMetrics {
+    let n = scores.len();
+    let mut sources = Vec::with_capacity(labels.len());
+    for (j, label) in labels.iter().enumerate() {
+        let errs: Vec<(usize, Real)> = scores
+            .iter()
+            .enumerate()
+            .filter_map(|(t, s)| s.errors[j].map(|e| (t + 1, e)))
+            .collect();
+        let final_error = scores.last().and_then(|s| s.errors[j]);
+        sources.push(SourceRunMetrics {
+            label: label.clone(),
+            ever_localized: !errs.is_empty(),
+            localized_at_end: final_error.is_some(),
+            first_localized_iteration: errs.first().map(|&(t, _)| t),
+            localized_fraction: if n > 0 { errs.len() as Real / n as Real } else { 0.0 },
+            final_error_m: final_error,
+            errors: errs.iter().map(|&(_, e)| e).collect(),
+        });
+    }
+    let all = if sources.iter().all(|s| s.ever_localized) {
+        sources.iter().map(|s| s.first_localized_iteration.unwrap_or(0)).max()
+    } else {
+        None
+    };
+    RunMetrics {
+        iterations: n,
+        iterations_to_localize_all: if labels.is_empty() { None } else { all },
+        false_positives: scores.iter().map(|s| s.false_positives).sum(),
+        valid_hypotheses: scores.iter().map(|s| s.valid).sum(),
+        iterations_with_false_positive: scores.iter().filter(|s| s.false_positives > 0).count(),
+        duplicates: scores.iter().map(|s| s.duplicates).sum(),
+        final_false_positives: scores.last().map(|s| s.false_positives).unwrap_or(0),
+        final_duplicates: scores.last().map(|s| s.duplicates).unwrap_or(0),
+        sources,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn localized_from_3_to_7_of_10() {
+        let truth = [Point::new(0.0, 0.0)];
+        let errs = [0.5, 0.4, 0.3, 0.2, 0.1];
+        let scores: Vec<IterationScore> = (1..=10)
+            .map(|t| {
+                let valid = if (3..=7).contains(&t) {
+                    vec![Point::new(errs[t - 3], 0.0)]
+                } else {
+                    vec![]
+                };
+                score_iteration(&valid, &truth, LOCALIZATION_RADIUS)
+            })
+            .collect();
+        let m = run_metrics(&["S1".into()], &scores);
+        let s = &m.sources[0];
+        assert_eq!(s.first_localized_iteration, Some(3));
+        assert!((s.localized_fraction - 0.5).abs() < 1e-12);
+        let mean: Real = s.errors.iter().sum::<Real>() / s.errors.len() as Real;
+        assert!((mean - 0.3).abs() < 1e-12, "mean of the five errors");
+        assert!(s.ever_localized && !s.localized_at_end);
+        assert_eq!(s.final_error_m, None);
+        assert_eq!(m.iterations_to_localize_all, Some(3));
+    }
+
+    #[test]
+    fn duplicate_is_not_a_false_positive() {
+        let truth = [Point::new(0.0, 0.0), Point::new(10.0, 0.0)];
+        let valid = [Point::new(0.2, 0.0), Point::new(-0.8, 0.0), Point::new(5.0, 5.0)];
+        let s = score_iteration(&valid, &truth, LOCALIZATION_RADIUS);
+        assert_eq!(s.errors[0], Some(0.2));
+        assert_eq!(s.errors[1], None);
+        assert_eq!(s.duplicates, 1);
+        assert_eq!(s.false_positives, 1, "only the hypothesis far from every source");
+        assert_eq!(s.valid, 3);
+    }
+
+    #[test]
+    fn boundary_of_the_radius_counts() {
+        let s = score_iteration(&[Point::new(1.5, 0.0)], &[Point::new(0.0, 0.0)], 1.5);
+        assert_eq!(s.errors[0], Some(1.5));
+        let s = score_iteration(&[Point::new(1.6, 0.0)], &[Point::new(0.0, 0.0)], 1.5);
+        assert_eq!(s.errors[0], None);
+        assert_eq!(s.false_positives, 1);
+    }
+
+    #[test]
+    fn no_source_case() {
+        let s = score_iteration(&[Point::new(1.0, 1.0)], &[], 1.5);
+        assert_eq!(s.false_positives, 1);
+        let m = run_metrics(&[], &[s]);
+        assert_eq!(m.iterations_to_localize_all, None);
+        assert_eq!(m.iterations_with_false_positive, 1);
+    }
+}

@@ -1,0 +1,411 @@
+//! The Monte Carlo study of the paper's Table 2 (algorithm.md §8).
+//!
+//! A study is a fixed, ordered list of jobs (series × index); every job has
+//! its own seeds derived from (study seed, job), so the results do not
+//! depend on the number of threads, on sharding or on resuming. Finished
+//! runs are appended to `runs.jsonl` as they finish; the table is computed
+//! from the runs sorted in job order.
+
+use crate::metrics::RunMetrics;
+use crate::survey::{
+    ActiveOptions, NoObserver, PlannerKind, RunSeed, SurveyRun, replay, reversed, run_active,
+    simulate_systematic,
+};
+use radloc_core::math::Real;
+use radloc_core::measurement::Measurement;
+use radloc_core::scenario::Scenario;
+use radloc_filter::FilterError;
+use radloc_planner::{Map, Planner};
+use serde::{Deserialize, Serialize};
+
+/// A series of runs: one planner, with or without sources.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+pub struct Series {
+    pub planner: PlannerKind,
+    pub no_sources: bool,
+}
+
+impl Series {
+    pub fn name(&self) -> String {
+        if self.no_sources {
+            format!("{} (no sources)", self.planner.as_str())
+        } else {
+            self.planner.as_str().to_string()
+        }
+    }
+
+    fn namespace(&self) -> u64 {
+        let p = match self.planner {
+            PlannerKind::Active => 0,
+            PlannerKind::Systematic => 1,
+            PlannerKind::SystematicReversed => 2,
+        };
+        (p + if self.no_sources { 3 } else { 0 }) * 1_000_000
+    }
+}
+
+/// One run of a study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
+pub struct Job {
+    pub series: Series,
+    pub index: usize,
+}
+
+impl Job {
+    /// The run's seeds.
+    pub fn seed(&self, study_seed: u64) -> RunSeed {
+        RunSeed {
+            seed: study_seed,
+            run: self.series.namespace() + self.index as u64,
+        }
+    }
+}
+
+/// The study's settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudySpec {
+    pub seed: u64,
+    /// Active runs.
+    pub runs: usize,
+    /// Runs of each systematic order (default runs / 5).
+    pub systematic_runs: usize,
+    /// Runs of each no-source series (default runs / 5).
+    pub no_source_runs: usize,
+    pub planners: Vec<PlannerKind>,
+    /// Fresh measurement noise per systematic run instead of one dataset.
+    pub fresh_noise: bool,
+    /// The scenario's name.
+    pub scenario: String,
+    /// The scenario file ("" for the built-in reference site).
+    pub scenario_file: String,
+    pub overrides: Vec<String>,
+}
+
+impl StudySpec {
+    /// The paper's protocol scaled to `runs` active runs.
+    pub fn paper(seed: u64, runs: usize) -> Self {
+        Self {
+            seed,
+            runs,
+            systematic_runs: (runs / 5).max(1),
+            no_source_runs: (runs / 5).max(1),
+            planners: vec![
+                PlannerKind::Active,
+                PlannerKind::Systematic,
+                PlannerKind::SystematicReversed,
+            ],
+            fresh_noise: false,
+            scenario: String::new(),
+            scenario_file: String::new(),
+            overrides: Vec::new(),
+        }
+    }
+
+    /// Records which scenario the study runs on.
+    pub fn set_scenario(&mut self, scenario: &Scenario, file: Option<&std::path::Path>) {
+        self.scenario = scenario.name.clone();
+        self.scenario_file = file.map(|p| p.display().to_string()).unwrap_or_default();
+    }
+
+    /// The scenario file ("" for the built-in one).
+    pub fn scenario_path(&self) -> &str {
+        &self.scenario_file
+    }
+
+    /// Every job, in the study's fixed order.
+    pub fn jobs(&self) -> Vec<Job> {
+        let mut out = Vec::new();
+        for &no_sources in &[false, true] {
+            for &planner in &self.planners {
+                let n = match (planner, no_sources) {
+                    (PlannerKind::Active, false) => self.runs,
+                    (_, false) => self.systematic_runs,
+                    (_, true) => self.no_source_runs,
+                };
+                let series = Series { planner, no_sources };
+                out.extend((0..n).map(|index| Job { series, index }));
+            }
+        }
+        out
+    }
+
+    /// The jobs of shard `k` (1-based) of `n`.
+    pub fn shard(&self, k: usize, n: usize) -> Vec<Job> {
+        self.jobs()
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % n == k - 1)
+            .map(|(_, j)| j)
+            .collect()
+    }
+}
+
+/// What a study keeps of one run (one line of `runs.jsonl`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    pub job: Job,
+    pub run_seed: u64,
+    pub start_vertex: Option<usize>,
+    pub iterations: usize,
+    pub capped: bool,
+    pub completed: bool,
+    pub final_expected_count: Real,
+    pub safety_violations: usize,
+    pub metrics: RunMetrics,
+    /// Per iteration, per source: the error when localized.
+    pub errors_by_iteration: Vec<Vec<Option<Real>>>,
+    /// Per iteration: the number of false positives.
+    pub false_positives_by_iteration: Vec<usize>,
+    pub wall_time_s: Real,
+}
+
+impl RunRecord {
+    pub fn of(job: Job, run: &SurveyRun) -> Self {
+        Self {
+            job,
+            run_seed: run.run,
+            start_vertex: run.start_vertex,
+            iterations: run.iterations(),
+            capped: run.capped,
+            completed: run.completed,
+            final_expected_count: run.records.last().map(|r| r.expected_count).unwrap_or(0.0),
+            safety_violations: run.safety_violations,
+            metrics: run.metrics(),
+            errors_by_iteration: run.scores.iter().map(|s| s.errors.clone()).collect(),
+            false_positives_by_iteration: run.scores.iter().map(|s| s.false_positives).collect(),
+            wall_time_s: run.wall_time_s,
+        }
+    }
+}
+
+/// The shared, pre-simulated systematic datasets of a study.
+pub struct Datasets {
+    with_sources: Vec<Measurement>,
+    no_sources: Vec<Measurement>,
+}
+
+impl Datasets {
+    /// The one systematic dataset with and without sources (study seed).
+    pub fn new(scenario: &Scenario, seed: u64) -> Self {
+        Self {
+            with_sources: simulate_systematic(scenario, RunSeed { seed, run: 9_000_000 }, false),
+            no_sources: simulate_systematic(scenario, RunSeed { seed, run: 9_000_001 }, true),
+        }
+    }
+}
+
+/// Makes a fresh planner for an active run.
+pub type PlannerFactory<'a> = &'a (dyn Fn(&Map) -> Box<dyn Planner> + Sync);
+
+/// Runs one job.
+pub fn run_job(
+    scenario: &Scenario,
+    spec: &StudySpec,
+    data: &Datasets,
+    planner: PlannerFactory<'_>,
+    job: Job,
+) -> Result<RunRecord, FilterError> {
+    let seed = job.seed(spec.seed);
+    let ns = job.series.no_sources;
+    let run = match job.series.planner {
+        PlannerKind::Active => {
+            let opts = ActiveOptions {
+                seed,
+                no_sources: ns,
+                start_vertex: None,
+            };
+            run_active(scenario, &opts, planner(&Map::from_scenario(scenario)), &mut NoObserver)?
+        }
+        kind => {
+            let base = if spec.fresh_noise {
+                simulate_systematic(scenario, seed, ns)
+            } else if ns {
+                data.no_sources.clone()
+            } else {
+                data.with_sources.clone()
+            };
+            let ms = if kind == PlannerKind::SystematicReversed {
+                reversed(&base)
+            } else {
+                base
+            };
+            replay(scenario, &ms, seed, kind, ns, &mut NoObserver)?
+        }
+    };
+    Ok(RunRecord::of(job, &run))
+}
+
+/// Mean and (sample) standard deviation; `None` for no values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MeanSd {
+    pub mean: Real,
+    pub sd: Real,
+    pub n: usize,
+}
+
+pub fn mean_sd(v: &[Real]) -> Option<MeanSd> {
+    if v.is_empty() {
+        return None;
+    }
+    let n = v.len() as Real;
+    let mean = v.iter().sum::<Real>() / n;
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - mean) * (x - mean)).sum::<Real>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    Some(MeanSd {
+        mean,
+        sd: var.sqrt(),
+        n: v.len(),
+    })
+}
+
+/// Table 2 figures of one source in one series.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SourceStats {
+    pub label: String,
+    /// % of runs localizing it at least once.
+    pub localized_pct: Real,
+    /// % of runs localizing it at the final iteration.
+    pub localized_at_end_pct: Real,
+    /// Over the runs that localized it.
+    pub first_localizing_iteration: Option<MeanSd>,
+    /// % of localizing iterations, over the runs that localized it.
+    pub localizing_iterations_pct: Option<MeanSd>,
+    /// Pooled over every localizing (run, iteration).
+    pub error_m: Option<MeanSd>,
+    /// Mean ± sd of the final-iteration error over the runs localized at the end.
+    pub final_error_m: Option<MeanSd>,
+}
+
+/// Table 2 figures of one series.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SeriesStats {
+    pub series: Series,
+    pub name: String,
+    pub runs: usize,
+    pub total_iterations: Option<MeanSd>,
+    pub capped_runs: usize,
+    pub safety_violations: usize,
+    /// False positives / valid hypotheses over all iterations, in %.
+    pub false_positive_rate_pct: Real,
+    /// Share of iterations with at least one false positive, in %.
+    pub iterations_with_false_positive_pct: Real,
+    pub duplicates: usize,
+    pub sources: Vec<SourceStats>,
+    /// Over the runs that localized every source.
+    pub iterations_to_localize_all: Option<MeanSd>,
+    pub runs_localizing_all: usize,
+    /// E[r] at the final iteration.
+    pub final_expected_count: Option<MeanSd>,
+}
+
+/// Aggregates the records of one series (in job order).
+pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
+    let runs = records.len();
+    let total: Vec<Real> = records.iter().map(|r| r.iterations as Real).collect();
+    let fp: usize = records.iter().map(|r| r.metrics.false_positives).sum();
+    let valid: usize = records.iter().map(|r| r.metrics.valid_hypotheses).sum();
+    let fp_iters: usize = records.iter().map(|r| r.metrics.iterations_with_false_positive).sum();
+    let iters: usize = records.iter().map(|r| r.iterations).sum();
+    let labels: Vec<String> = records
+        .first()
+        .map(|r| r.metrics.sources.iter().map(|s| s.label.clone()).collect())
+        .unwrap_or_default();
+    let pct = |k: usize| if runs > 0 { 100.0 * k as Real / runs as Real } else { 0.0 };
+    let sources = labels
+        .iter()
+        .enumerate()
+        .map(|(j, label)| {
+            let ms: Vec<_> = records.iter().map(|r| &r.metrics.sources[j]).collect();
+            let loc: Vec<_> = ms.iter().filter(|s| s.ever_localized).collect();
+            let pooled: Vec<Real> = ms.iter().flat_map(|s| s.errors.iter().copied()).collect();
+            SourceStats {
+                label: label.clone(),
+                localized_pct: pct(loc.len()),
+                localized_at_end_pct: pct(ms.iter().filter(|s| s.localized_at_end).count()),
+                first_localizing_iteration: mean_sd(
+                    &loc.iter()
+                        .filter_map(|s| s.first_localized_iteration.map(|v| v as Real))
+                        .collect::<Vec<_>>(),
+                ),
+                localizing_iterations_pct: mean_sd(
+                    &loc.iter().map(|s| 100.0 * s.localized_fraction).collect::<Vec<_>>(),
+                ),
+                error_m: mean_sd(&pooled),
+                final_error_m: mean_sd(&ms.iter().filter_map(|s| s.final_error_m).collect::<Vec<_>>()),
+            }
+        })
+        .collect();
+    let all: Vec<Real> = records
+        .iter()
+        .filter_map(|r| r.metrics.iterations_to_localize_all.map(|v| v as Real))
+        .collect();
+    SeriesStats {
+        series,
+        name: series.name(),
+        runs,
+        total_iterations: mean_sd(&total),
+        capped_runs: records.iter().filter(|r| r.capped && r.job.series.planner == PlannerKind::Active).count(),
+        safety_violations: records.iter().map(|r| r.safety_violations).sum(),
+        false_positive_rate_pct: if valid > 0 { 100.0 * fp as Real / valid as Real } else { 0.0 },
+        iterations_with_false_positive_pct: if iters > 0 {
+            100.0 * fp_iters as Real / iters as Real
+        } else {
+            0.0
+        },
+        duplicates: records.iter().map(|r| r.metrics.duplicates).sum(),
+        sources,
+        runs_localizing_all: all.len(),
+        iterations_to_localize_all: mean_sd(&all),
+        final_expected_count: mean_sd(&records.iter().map(|r| r.final_expected_count).collect::<Vec<_>>()),
+    }
+}
+
+/// The whole table: one entry per series present, in series order.
+pub fn study_stats(records: &[RunRecord]) -> Vec<SeriesStats> {
+    let mut sorted: Vec<&RunRecord> = records.iter().collect();
+    sorted.sort_by_key(|r| r.job);
+    let mut series: Vec<Series> = sorted.iter().map(|r| r.job.series).collect();
+    series.dedup();
+    series
+        .into_iter()
+        .map(|s| {
+            let rs: Vec<&RunRecord> = sorted.iter().copied().filter(|r| r.job.series == s).collect();
+            series_stats(s, &rs)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn jobs_are_ordered_and_sharded_disjointly() {
+        let spec = StudySpec::paper(1, 10);
+        let jobs = spec.jobs();
+        assert_eq!(jobs.len(), 10 + 2 + 2 + 3 * 2);
+        let a = spec.shard(1, 3);
+        let b = spec.shard(2, 3);
+        let c = spec.shard(3, 3);
+        assert_eq!(a.len() + b.len() + c.len(), jobs.len());
+        let mut all: Vec<Job> = a.into_iter().chain(b).chain(c).collect();
+        all.sort();
+        let mut sorted = jobs.clone();
+        sorted.sort();
+        assert_eq!(all, sorted);
+        let seeds: std::collections::HashSet<u64> = jobs.iter().map(|j| j.seed(1).run).collect();
+        assert_eq!(seeds.len(), jobs.len(), "every job has its own seed");
+    }
+
+    #[test]
+    fn mean_sd_by_hand() {
+        let m = mean_sd(&[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert_eq!(m.mean, 2.5);
+        assert!((m.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert!(mean_sd(&[]).is_none());
+        assert_eq!(mean_sd(&[7.0]).unwrap().sd, 0.0);
+    }
+}

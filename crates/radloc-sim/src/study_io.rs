@@ -1,0 +1,213 @@
+//! Running a study's jobs in parallel and keeping them on disk:
+//! `runs.jsonl` (one finished run per line, appended and flushed as runs
+//! finish), `spec.json` (the study's settings, for `--resume` and merging),
+//! `study.json` and `table.md`.
+
+use crate::study::{Datasets, Job, PlannerFactory, RunRecord, SeriesStats, StudySpec, run_job, study_stats};
+use radloc_core::scenario::Scenario;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+use std::io::Write;
+use std::path::Path;
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+pub enum StudyError {
+    #[error("{file}: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{file}:{line}: {message}")]
+    Parse {
+        file: String,
+        line: usize,
+        message: String,
+    },
+    #[error("{0}")]
+    Mismatch(String),
+    #[error("run {job:?}: {message}")]
+    Run { job: Job, message: String },
+    #[error("cannot start {threads} threads: {message}")]
+    Threads { threads: usize, message: String },
+}
+
+fn io(file: &Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
+    move |source| StudyError::Io {
+        file: file.display().to_string(),
+        source,
+    }
+}
+
+/// Reads `runs.jsonl`, skipping a truncated last line (a run cut short by
+/// a crash is simply run again).
+pub fn read_runs(path: &Path) -> Result<Vec<RunRecord>, StudyError> {
+    if !path.exists() {
+        return Ok(Vec::new());
+    }
+    let text = std::fs::read_to_string(path).map_err(io(path))?;
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::new();
+    for (k, l) in lines.iter().enumerate() {
+        if l.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<RunRecord>(l) {
+            Ok(r) => out.push(r),
+            Err(_) if k + 1 == lines.len() && !text.ends_with('\n') => {}
+            Err(e) => {
+                return Err(StudyError::Parse {
+                    file: path.display().to_string(),
+                    line: k + 1,
+                    message: e.to_string(),
+                });
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Appends finished runs to `runs.jsonl`, one flushed line each.
+pub struct RunLog {
+    file: std::sync::Mutex<std::fs::File>,
+}
+
+impl RunLog {
+    pub fn open(path: &Path) -> Result<Self, StudyError> {
+        // A truncated last line from a crash is cut off before appending.
+        if path.exists() {
+            let text = std::fs::read_to_string(path).map_err(io(path))?;
+            if !text.is_empty() && !text.ends_with('\n') {
+                let keep = text.rfind('\n').map(|i| i + 1).unwrap_or(0);
+                std::fs::write(path, &text[..keep]).map_err(io(path))?;
+            }
+        }
+        let f = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)
+            .map_err(io(path))?;
+        Ok(Self {
+            file: std::sync::Mutex::new(f),
+        })
+    }
+
+    pub fn append(&self, r: &RunRecord) -> std::io::Result<()> {
+        let mut line = serde_json::to_string(r).map_err(std::io::Error::other)?;
+        line.push('\n');
+        let mut f = self.file.lock().unwrap_or_else(|e| e.into_inner());
+        f.write_all(line.as_bytes())?;
+        f.flush()
+    }
+}
+
+/// Runs `jobs` on `threads` threads; `on_done` sees every finished run (in
+/// completion order); the result is in job order.
+pub fn execute(
+    scenario: &Scenario,
+    spec: &StudySpec,
+    jobs: &[Job],
+    planner: PlannerFactory<'_>,
+    threads: usize,
+    on_done: &(dyn Fn(&RunRecord) + Sync),
+) -> Result<Vec<RunRecord>, StudyError> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| StudyError::Threads {
+            threads,
+            message: e.to_string(),
+        })?;
+    let data = Datasets::new(scenario, spec.seed);
+    pool.install(|| {
+        jobs.par_iter()
+            .map(|&job| {
+                let r = run_job(scenario, spec, &data, planner, job).map_err(|e| StudyError::Run {
+                    job,
+                    message: e.to_string(),
+                })?;
+                on_done(&r);
+                Ok(r)
+            })
+            .collect()
+    })
+}
+
+/// The jobs of `all` not yet in `done`.
+pub fn pending(all: &[Job], done: &[RunRecord]) -> Vec<Job> {
+    let have: HashSet<Job> = done.iter().map(|r| r.job).collect();
+    all.iter().copied().filter(|j| !have.contains(j)).collect()
+}
+
+/// Keeps one record per job (the first), in job order.
+pub fn dedup_sorted(mut records: Vec<RunRecord>) -> Vec<RunRecord> {
+    records.sort_by_key(|r| r.job);
+    records.dedup_by_key(|r| r.job);
+    records
+}
+
+/// `study.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StudyReport {
+    pub spec: StudySpec,
+    /// `K/N` when this is one shard of a study.
+    pub shard: Option<String>,
+    pub runs_done: usize,
+    pub runs_expected: usize,
+    pub wall_time_s: f64,
+    pub runs_per_second: f64,
+    pub threads: usize,
+    pub series: Vec<SeriesStats>,
+}
+
+impl StudyReport {
+    pub fn new(
+        spec: &StudySpec,
+        shard: Option<String>,
+        records: &[RunRecord],
+        expected: usize,
+        wall_time_s: f64,
+        threads: usize,
+        new_runs: usize,
+    ) -> Self {
+        Self {
+            spec: spec.clone(),
+            shard,
+            runs_done: records.len(),
+            runs_expected: expected,
+            wall_time_s,
+            runs_per_second: if wall_time_s > 0.0 { new_runs as f64 / wall_time_s } else { 0.0 },
+            threads,
+            series: study_stats(records),
+        }
+    }
+}
+
+/// Writes `spec.json`, or checks it against an existing one (resume).
+pub fn write_or_check_spec(dir: &Path, spec: &StudySpec) -> Result<(), StudyError> {
+    let p = dir.join("spec.json");
+    if p.exists() {
+        let old = read_spec(dir)?;
+        if &old != spec {
+            return Err(StudyError::Mismatch(format!(
+                "{}: this directory holds a study with other settings; resume it with the same options or use another directory",
+                p.display()
+            )));
+        }
+        return Ok(());
+    }
+    let text = serde_json::to_string_pretty(spec).expect("serialisable") + "\n";
+    std::fs::write(&p, text).map_err(io(&p))
+}
+
+pub fn read_spec(dir: &Path) -> Result<StudySpec, StudyError> {
+    let p = dir.join("spec.json");
+    let text = std::fs::read_to_string(&p).map_err(io(&p))?;
+    serde_json::from_str(&text).map_err(|e| StudyError::Parse {
+        file: p.display().to_string(),
+        line: e.line(),
+        message: e.to_string(),
+    })
+}

@@ -1,0 +1,117 @@
+//! `summary.json` of one survey (interface.md).
+
+use crate::survey::SurveyRun;
+use radloc_core::math::Real;
+use radloc_filter::EstimatedSource;
+use serde::{Deserialize, Serialize};
+
+/// One true source scored at the final iteration.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TruthSummary {
+    pub label: String,
+    pub x: Real,
+    pub y: Real,
+    /// Localized at the final iteration.
+    pub localized: bool,
+    /// Final-iteration error (m), when localized at the end.
+    pub error_m: Option<Real>,
+    pub ever_localized: bool,
+    pub first_localized_iteration: Option<usize>,
+    pub localized_fraction: Real,
+}
+
+/// Iterations per planner mode.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ModeCount {
+    pub mode: String,
+    pub iterations: usize,
+}
+
+/// The machine-readable result of one survey.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Summary {
+    pub scenario: String,
+    pub planner: String,
+    pub seed: u64,
+    pub iterations: usize,
+    pub capped: bool,
+    pub completed: bool,
+    pub start_vertex: Option<usize>,
+    pub no_sources: bool,
+    pub expected_source_count: Real,
+    pub estimated_background: Real,
+    pub estimated_sources: Vec<EstimatedSource>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub truth: Option<Vec<TruthSummary>>,
+    /// False positives at the final iteration.
+    pub false_positives: usize,
+    /// Duplicates at the final iteration.
+    pub duplicates: usize,
+    /// False positives / valid hypotheses over all iterations.
+    pub false_positive_rate: Real,
+    pub iterations_to_localize_all: Option<usize>,
+    pub modes: Vec<ModeCount>,
+    pub count_fallbacks: usize,
+    pub safety_violations: usize,
+    pub free_cells: usize,
+    pub visited_cells: usize,
+    pub wall_time_s: Real,
+}
+
+impl Summary {
+    pub fn of(run: &SurveyRun, scenario_name: &str, positions: &[(Real, Real)]) -> Self {
+        let m = run.metrics();
+        let last = run.records.last();
+        let truth = (!run.truth_labels.is_empty()).then(|| {
+            m.sources
+                .iter()
+                .zip(positions)
+                .map(|(s, &(x, y))| TruthSummary {
+                    label: s.label.clone(),
+                    x,
+                    y,
+                    localized: s.localized_at_end,
+                    error_m: s.final_error_m,
+                    ever_localized: s.ever_localized,
+                    first_localized_iteration: s.first_localized_iteration,
+                    localized_fraction: s.localized_fraction,
+                })
+                .collect()
+        });
+        Summary {
+            scenario: scenario_name.into(),
+            planner: run.planner.as_str().into(),
+            seed: run.seed,
+            iterations: run.iterations(),
+            capped: run.capped,
+            completed: run.completed,
+            start_vertex: run.start_vertex,
+            no_sources: run.no_sources,
+            expected_source_count: last.map(|r| r.expected_count).unwrap_or(0.0),
+            estimated_background: last.map(|r| r.background).unwrap_or(0.0),
+            estimated_sources: last.map(|r| r.sources.clone()).unwrap_or_default(),
+            truth,
+            false_positives: m.final_false_positives,
+            duplicates: m.final_duplicates,
+            false_positive_rate: if m.valid_hypotheses > 0 {
+                m.false_positives as Real / m.valid_hypotheses as Real
+            } else {
+                0.0
+            },
+            iterations_to_localize_all: m.iterations_to_localize_all,
+            modes: run
+                .mode_counts()
+                .into_iter()
+                .map(|(mode, iterations)| ModeCount {
+                    mode: mode.as_str().into(),
+                    iterations,
+                })
+                .collect(),
+            count_fallbacks: run.count_fallbacks,
+            safety_violations: run.safety_violations,
+            free_cells: run.visit_counts.len(),
+            visited_cells: run.visit_counts.iter().filter(|&&c| c >= run.min_samples).count(),
+            wall_time_s: run.wall_time_s,
+        }
+    }
+}

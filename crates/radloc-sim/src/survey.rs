@@ -1,0 +1,406 @@
+//! Whole surveys: the active survey in the simulator, the systematic survey
+//! (simulated once, then fed to the filter in original or reversed order)
+//! and the replay of recorded measurements. All run the [`Engine`].
+
+use crate::engine::{Engine, Outcome};
+use crate::metrics::{IterationScore, LOCALIZATION_RADIUS, RunMetrics, run_metrics, score_iteration};
+use crate::site::SimulatedSite;
+use radloc_core::math::{Point, Pose, Real};
+use radloc_core::measurement::Measurement;
+use radloc_core::rng::{RadRng, Stream, stream_rng};
+use radloc_core::scenario::{Scenario, StartSpec};
+use radloc_filter::{EstimatedSource, FilterError};
+use radloc_planner::kinematics::{arc, arc_points};
+use radloc_planner::systematic::systematic_samples;
+use radloc_planner::{Mode, Planner, Visits};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Which survey to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannerKind {
+    Active,
+    Systematic,
+    SystematicReversed,
+}
+
+impl PlannerKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlannerKind::Active => "active",
+            PlannerKind::Systematic => "systematic",
+            PlannerKind::SystematicReversed => "systematic-reversed",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "active" => Some(Self::Active),
+            "systematic" => Some(Self::Systematic),
+            "systematic-reversed" => Some(Self::SystematicReversed),
+            _ => None,
+        }
+    }
+}
+
+/// One iteration as recorded.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct IterationRecord {
+    pub iteration: usize,
+    pub t: Real,
+    /// Pose at which the measurement was taken.
+    pub pose: Pose,
+    pub cps: Real,
+    /// The rule that chose the command after this measurement (active), or
+    /// `systematic` for a pre-planned survey.
+    pub mode: Mode,
+    pub turn_in_place: bool,
+    pub subgoal: Option<usize>,
+    pub expected_count: Real,
+    pub count: usize,
+    pub background: Real,
+    pub sources: Vec<EstimatedSource>,
+    pub n_eff: Real,
+    pub resampled: bool,
+}
+
+/// What an observer sees after every iteration.
+pub struct IterationView<'a> {
+    pub engine: &'a Engine,
+    pub record: &'a IterationRecord,
+    pub outcome: &'a Outcome,
+    /// Poses of all measurements so far, this one included.
+    pub trajectory: &'a [Pose],
+}
+
+/// Watches a survey (progress, snapshots for figures, logs). The library
+/// never prints; observers do.
+pub trait SurveyObserver {
+    fn on_iteration(&mut self, _view: &IterationView<'_>) {}
+}
+
+/// An observer that does nothing.
+pub struct NoObserver;
+impl SurveyObserver for NoObserver {}
+
+/// A finished survey.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct SurveyRun {
+    pub planner: PlannerKind,
+    pub seed: u64,
+    pub run: u64,
+    /// Boundary vertex the active survey started from.
+    pub start_vertex: Option<usize>,
+    pub no_sources: bool,
+    pub records: Vec<IterationRecord>,
+    pub measurements: Vec<Measurement>,
+    pub scores: Vec<IterationScore>,
+    /// Stopped by the iteration cap before every cell was visited.
+    pub capped: bool,
+    /// Every free cell visited.
+    pub completed: bool,
+    pub visit_counts: Vec<usize>,
+    pub min_samples: usize,
+    /// Times the estimate's source count fell back (algorithm.md §3.6).
+    pub count_fallbacks: usize,
+    /// Steps whose path left the free region (must be 0).
+    pub safety_violations: usize,
+    pub truth_labels: Vec<String>,
+    pub wall_time_s: Real,
+}
+
+impl SurveyRun {
+    pub fn iterations(&self) -> usize {
+        self.records.len()
+    }
+
+    pub fn metrics(&self) -> RunMetrics {
+        run_metrics(&self.truth_labels, &self.scores)
+    }
+
+    /// Iterations per planner mode.
+    pub fn mode_counts(&self) -> Vec<(Mode, usize)> {
+        let mut out: Vec<(Mode, usize)> = Vec::new();
+        for r in &self.records {
+            match out.iter_mut().find(|(m, _)| *m == r.mode) {
+                Some(e) => e.1 += 1,
+                None => out.push((r.mode, 1)),
+            }
+        }
+        out
+    }
+}
+
+/// The seeds of one run: study seed and run index.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RunSeed {
+    pub seed: u64,
+    pub run: u64,
+}
+
+impl RunSeed {
+    pub fn rng(self, stream: Stream) -> RadRng {
+        stream_rng(self.seed, self.run, stream)
+    }
+}
+
+/// Options of an active survey.
+#[derive(Debug, Clone, Copy)]
+pub struct ActiveOptions {
+    pub seed: RunSeed,
+    pub no_sources: bool,
+    /// Start vertex; `None` follows the scenario's `robot.start`.
+    pub start_vertex: Option<usize>,
+}
+
+/// The iteration cap of an active survey: `survey.max_iterations`, or 4 ×
+/// the systematic survey's sample count.
+pub fn iteration_cap(scenario: &Scenario) -> usize {
+    if scenario.survey.max_iterations > 0 {
+        scenario.survey.max_iterations
+    } else {
+        4 * systematic_samples(&scenario.region, &scenario.survey, scenario.detector.sample_period)
+            .len()
+            .max(1)
+    }
+}
+
+fn truth_points(scenario: &Scenario, no_sources: bool) -> Vec<Point> {
+    if no_sources {
+        Vec::new()
+    } else {
+        scenario.sources.iter().map(|s| s.position).collect()
+    }
+}
+
+fn truth_labels(scenario: &Scenario, no_sources: bool) -> Vec<String> {
+    if no_sources {
+        Vec::new()
+    } else {
+        scenario.sources.iter().map(|s| s.label.clone()).collect()
+    }
+}
+
+fn record_of(o: &Outcome, z: &Measurement, pose: Pose, mode: Mode) -> IterationRecord {
+    IterationRecord {
+        iteration: o.info.iteration,
+        t: z.t,
+        pose,
+        cps: z.cps,
+        mode: o.decision.as_ref().map(|d| d.mode).unwrap_or(mode),
+        turn_in_place: o.decision.as_ref().is_some_and(|d| d.turn_in_place),
+        subgoal: o.decision.as_ref().and_then(|d| d.subgoal),
+        expected_count: o.estimate.expected_count,
+        count: o.estimate.count,
+        background: o.estimate.background,
+        sources: o.estimate.sources.clone(),
+        n_eff: o.info.n_eff,
+        resampled: o.info.resampled,
+    }
+}
+
+fn score(o: &Outcome, truth: &[Point]) -> IterationScore {
+    let valid: Vec<Point> = o.estimate.valid_sources().map(|s| Point::new(s.x, s.y)).collect();
+    score_iteration(&valid, truth, LOCALIZATION_RADIUS)
+}
+
+/// Where the active survey starts: (pose, vertex index if a vertex).
+pub fn start_of(scenario: &Scenario, opts: &ActiveOptions) -> (Pose, Option<usize>) {
+    let region = &scenario.region;
+    let vertex = match (opts.start_vertex, scenario.robot.start) {
+        (Some(k), _) => Some(k % region.boundary().len()),
+        (None, StartSpec::Vertex(k)) => Some(k),
+        (None, StartSpec::RandomVertex) => {
+            let mut rng = opts.seed.rng(Stream::Start);
+            Some(radloc_planner::start::random_vertex(region, &mut rng))
+        }
+        (None, StartSpec::Position(_)) => None,
+    };
+    match (vertex, scenario.robot.start) {
+        (Some(k), _) => (radloc_planner::start::start_pose(region, k), Some(k)),
+        (None, StartSpec::Position(p)) => {
+            let c = region.centroid();
+            (Pose::new(p.x, p.y, (c.y - p.y).atan2(c.x - p.x)), None)
+        }
+        _ => unreachable!("a vertex is chosen unless the start is a position"),
+    }
+}
+
+/// Runs an active survey with `planner` in the simulator.
+pub fn run_active(
+    scenario: &Scenario,
+    opts: &ActiveOptions,
+    planner: Box<dyn Planner>,
+    observer: &mut dyn SurveyObserver,
+) -> Result<SurveyRun, FilterError> {
+    let t0 = Instant::now();
+    let site = SimulatedSite::new(scenario, opts.no_sources);
+    let mut noise = opts.seed.rng(if opts.no_sources { Stream::NoSource } else { Stream::Detector });
+    let mut engine = Engine::new(scenario, opts.seed.rng(Stream::Filter), Some(planner));
+    let (mut pose, start_vertex) = start_of(scenario, opts);
+    let cap = iteration_cap(scenario);
+    let dt = scenario.detector.sample_period;
+    let step = scenario.planner.path_check_step;
+    let truth = truth_points(scenario, opts.no_sources);
+    let mut records = Vec::new();
+    let mut measurements = Vec::new();
+    let mut scores = Vec::new();
+    let mut trajectory = Vec::new();
+    let mut violations = 0;
+    let mut completed = false;
+    for it in 0..cap {
+        let cps = site.reading(pose.position(), &mut noise);
+        let z = Measurement {
+            t: it as Real * dt,
+            x: pose.x,
+            y: pose.y,
+            heading: Some(pose.heading),
+            cps,
+        };
+        let o = engine.step(&z, pose)?;
+        let rec = record_of(&o, &z, pose, Mode::Local);
+        trajectory.push(pose);
+        scores.push(score(&o, &truth));
+        observer.on_iteration(&IterationView {
+            engine: &engine,
+            record: &rec,
+            outcome: &o,
+            trajectory: &trajectory,
+        });
+        records.push(rec);
+        measurements.push(z);
+        if o.all_visited {
+            completed = true;
+            break;
+        }
+        let d = o.decision.expect("the active survey has a planner");
+        let pts = arc_points(pose, d.command.v, d.command.omega, dt, step);
+        if !scenario.region.path_is_free(&pts) {
+            violations += 1;
+        }
+        pose = arc(pose, d.command.v, d.command.omega, dt);
+    }
+    Ok(SurveyRun {
+        planner: PlannerKind::Active,
+        seed: opts.seed.seed,
+        run: opts.seed.run,
+        start_vertex,
+        no_sources: opts.no_sources,
+        records,
+        measurements,
+        scores,
+        capped: !completed,
+        completed,
+        visit_counts: engine.visits().counts().to_vec(),
+        min_samples: engine.visits().min_samples(),
+        count_fallbacks: engine.filter().count_fallbacks(),
+        safety_violations: violations,
+        truth_labels: truth_labels(scenario, opts.no_sources),
+        wall_time_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Simulates the systematic survey's measurements once (algorithm.md §6),
+/// in driving order, with the detector noise of `seed`.
+pub fn simulate_systematic(scenario: &Scenario, seed: RunSeed, no_sources: bool) -> Vec<Measurement> {
+    let site = SimulatedSite::new(scenario, no_sources);
+    let mut noise = seed.rng(if no_sources { Stream::NoSource } else { Stream::Detector });
+    let dt = scenario.detector.sample_period;
+    systematic_samples(&scenario.region, &scenario.survey, dt)
+        .iter()
+        .enumerate()
+        .map(|(k, p)| Measurement {
+            t: k as Real * dt,
+            x: p.x,
+            y: p.y,
+            heading: Some(p.heading),
+            cps: site.reading(p.position(), &mut noise),
+        })
+        .collect()
+}
+
+/// The same samples in reverse order, times renumbered from 0.
+pub fn reversed(ms: &[Measurement]) -> Vec<Measurement> {
+    let dt = if ms.len() > 1 { (ms[1].t - ms[0].t).abs() } else { 1.0 };
+    ms.iter()
+        .rev()
+        .enumerate()
+        .map(|(k, m)| Measurement {
+            t: k as Real * dt,
+            heading: m.heading.map(|h| radloc_core::math::wrap_angle(h + std::f64::consts::PI)),
+            ..*m
+        })
+        .collect()
+}
+
+/// Feeds recorded (or pre-simulated) measurements to the filter: the
+/// offline localization, and the systematic survey.
+pub fn replay(
+    scenario: &Scenario,
+    measurements: &[Measurement],
+    seed: RunSeed,
+    kind: PlannerKind,
+    no_sources: bool,
+    observer: &mut dyn SurveyObserver,
+) -> Result<SurveyRun, FilterError> {
+    let t0 = Instant::now();
+    let mut engine = Engine::new(scenario, seed.rng(Stream::Filter), None);
+    let truth = truth_points(scenario, no_sources);
+    let mut records = Vec::new();
+    let mut scores = Vec::new();
+    let mut trajectory = Vec::new();
+    for z in measurements {
+        let pose = Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
+        let o = engine.step(z, pose)?;
+        let rec = record_of(&o, z, pose, Mode::Systematic);
+        trajectory.push(pose);
+        scores.push(score(&o, &truth));
+        observer.on_iteration(&IterationView {
+            engine: &engine,
+            record: &rec,
+            outcome: &o,
+            trajectory: &trajectory,
+        });
+        records.push(rec);
+    }
+    let visits: &Visits = engine.visits();
+    Ok(SurveyRun {
+        planner: kind,
+        seed: seed.seed,
+        run: seed.run,
+        start_vertex: None,
+        no_sources,
+        records,
+        measurements: measurements.to_vec(),
+        scores,
+        capped: false,
+        completed: visits.all_visited(),
+        visit_counts: visits.counts().to_vec(),
+        min_samples: visits.min_samples(),
+        count_fallbacks: engine.filter().count_fallbacks(),
+        safety_violations: 0,
+        truth_labels: truth_labels(scenario, no_sources),
+        wall_time_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The systematic survey of `scenario`: simulated with the detector noise
+/// of `data_seed`, fed to a filter seeded by `filter_seed`.
+pub fn run_systematic(
+    scenario: &Scenario,
+    data_seed: RunSeed,
+    filter_seed: RunSeed,
+    reversed_order: bool,
+    no_sources: bool,
+    observer: &mut dyn SurveyObserver,
+) -> Result<SurveyRun, FilterError> {
+    let mut ms = simulate_systematic(scenario, data_seed, no_sources);
+    let kind = if reversed_order {
+        ms = reversed(&ms);
+        PlannerKind::SystematicReversed
+    } else {
+        PlannerKind::Systematic
+    };
+    replay(scenario, &ms, filter_seed, kind, no_sources, observer)
+}
