@@ -2,7 +2,9 @@
 //! particle filter (Lazna & Zalud). See `radloc --help`.
 
 mod cmd_localize;
+mod cmd_online;
 mod cmd_scenario;
+mod cmd_sim_robot;
 mod cmd_study;
 mod cmd_survey;
 mod common;
@@ -31,6 +33,10 @@ enum Command {
     Study(cmd_study::Args),
     /// Check a scenario file and describe it (area, free cells, sources).
     Scenario(cmd_scenario::Args),
+    /// Live mode for a robot: measurements in, motion commands and estimates out (JSON lines).
+    Online(cmd_online::Args),
+    /// Play a simulated robot against `radloc online --listen` (the whole loop over TCP).
+    SimRobot(cmd_sim_robot::Args),
 }
 
 fn main() -> ExitCode {
@@ -40,6 +46,8 @@ fn main() -> ExitCode {
         Command::Localize(a) => cmd_localize::run(a),
         Command::Study(a) => cmd_study::run(a),
         Command::Scenario(a) => cmd_scenario::run(a),
+        Command::Online(a) => cmd_online::run(a),
+        Command::SimRobot(a) => cmd_sim_robot::run(a),
     };
     match result {
         Ok(code) => code,

@@ -118,6 +118,7 @@ pub fn draw_prior(cfg: &FilterConfig, rng: &mut RadRng) -> ParticleSet {
         }
         ps.set_particle(i, bg, &sources);
     }
+    ps.sort_by_count();
     ps
 }
 
@@ -293,6 +294,7 @@ impl ParticleFilter {
             c.dead_time,
             &mut self.rng,
         );
+        ps.sort_by_count();
         self.ps = ps;
         self.log_w.fill(-(n as Real).ln());
         self.w.fill(1.0 / n as Real);

@@ -22,6 +22,10 @@ pub struct ParticleSet {
     pub(crate) sy: Vec<Real>,
     /// Source intensity at 1 m (cps), slot-major; 0 in unused slots.
     pub(crate) sl: Vec<Real>,
+    /// When the particles are ordered by decreasing source count:
+    /// `active[j]` = number of particles with more than j sources, so slot
+    /// j of the rate loop visits only particles 0..active[j].
+    active: Option<Vec<usize>>,
 }
 
 impl ParticleSet {
@@ -35,6 +39,44 @@ impl ParticleSet {
             sx: vec![0.0; n * r_max],
             sy: vec![0.0; n * r_max],
             sl: vec![0.0; n * r_max],
+            active: None,
+        }
+    }
+
+    /// Reorders the particles by decreasing source count (a stable counting
+    /// sort), so that the rate loop skips empty slots. Only valid while all
+    /// weights are equal (after the prior or a resampling): the caller
+    /// must not hold per-particle data in the old order.
+    pub fn sort_by_count(&mut self) {
+        let n = self.n;
+        let mut buckets = vec![0usize; self.r_max + 2];
+        for &r in &self.r {
+            buckets[self.r_max - r as usize + 1] += 1;
+        }
+        for k in 1..buckets.len() {
+            buckets[k] += buckets[k - 1];
+        }
+        let mut order = vec![0usize; n];
+        for (i, &r) in self.r.iter().enumerate() {
+            let b = self.r_max - r as usize;
+            order[buckets[b]] = i;
+            buckets[b] += 1;
+        }
+        let mut sorted = self.gather(&order);
+        let mut active = vec![0usize; self.r_max];
+        for (j, a) in active.iter_mut().enumerate() {
+            *a = sorted.r.iter().take_while(|&&r| r as usize > j).count();
+        }
+        sorted.active = Some(active);
+        *self = sorted;
+    }
+
+    /// Number of particles the rate loop visits in slot `j`.
+    #[inline]
+    fn slot_len(&self, j: usize) -> usize {
+        match &self.active {
+            Some(a) => a[j],
+            None => self.n,
         }
     }
 
@@ -96,6 +138,7 @@ impl ParticleSet {
     /// Replaces particle `i` by the given background and sources (at most r_max).
     pub fn set_particle(&mut self, i: usize, background: Real, sources: &[Source]) {
         assert!(sources.len() <= self.r_max, "more sources than r_max");
+        self.active = None;
         self.bg[i] = background;
         self.r[i] = sources.len() as u32;
         for j in 0..self.r_max {
@@ -125,6 +168,7 @@ impl ParticleSet {
 
     /// Appends a source to particle `i` (caller checks r < r_max).
     pub(crate) fn push_source(&mut self, i: usize, s: Source) {
+        self.active = None;
         let j = self.count(i);
         debug_assert!(j < self.r_max);
         self.set_source(i, j, s);
@@ -133,6 +177,7 @@ impl ParticleSet {
 
     /// Removes source `j` of particle `i` (the last source takes its slot).
     pub(crate) fn remove_source(&mut self, i: usize, j: usize) {
+        self.active = None;
         let last = self.count(i) - 1;
         if j != last {
             let s = self.source(i, last);
@@ -152,7 +197,10 @@ impl ParticleSet {
 
     /// Largest source count in the set: the slots the rate loop must visit.
     pub fn max_count(&self) -> usize {
-        self.r.iter().copied().max().unwrap_or(0) as usize
+        match &self.active {
+            Some(a) => a.iter().take_while(|&&m| m > 0).count(),
+            None => self.r.iter().copied().max().unwrap_or(0) as usize,
+        }
     }
 
     /// Expected true rate λ (eq. 6) of every particle at `p`, into `out`
@@ -164,10 +212,11 @@ impl ParticleSet {
         out.copy_from_slice(&self.bg);
         let d2 = height * height;
         for j in 0..slots {
-            let xs = &self.sx[j * n..(j + 1) * n];
-            let ys = &self.sy[j * n..(j + 1) * n];
-            let ls = &self.sl[j * n..(j + 1) * n];
-            for (((o, &x), &y), &l) in out.iter_mut().zip(xs).zip(ys).zip(ls) {
+            let m = self.slot_len(j);
+            let xs = &self.sx[j * n..j * n + m];
+            let ys = &self.sy[j * n..j * n + m];
+            let ls = &self.sl[j * n..j * n + m];
+            for (((o, &x), &y), &l) in out[..m].iter_mut().zip(xs).zip(ys).zip(ls) {
                 let dx = x - p.x;
                 let dy = y - p.y;
                 *o += l / (dx * dx + dy * dy + d2);
@@ -247,6 +296,29 @@ mod tests {
         assert!((out[2] - 800.0).abs() < 1e-12);
         ps.detected_rates_at(Point::new(0.0, 0.0), 0.5, 2e-5, &mut out);
         assert!((out[2] - 800.0 * (-0.016f64).exp()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn sorting_by_count_keeps_rates() {
+        let mut ps = ParticleSet::zeros(5, 3);
+        let s = |x: f64| Source { x, y: 1.0, intensity: 100.0 * x };
+        ps.set_particle(0, 10.0, &[s(1.0)]);
+        ps.set_particle(1, 20.0, &[]);
+        ps.set_particle(2, 30.0, &[s(1.0), s(2.0), s(3.0)]);
+        ps.set_particle(3, 40.0, &[s(2.0), s(1.0)]);
+        ps.set_particle(4, 50.0, &[s(3.0)]);
+        let mut before = vec![0.0; 5];
+        ps.true_rates_at(Point::new(0.0, 0.0), 0.5, ps.max_count(), &mut before);
+        ps.sort_by_count();
+        assert_eq!(ps.counts(), &[3, 2, 1, 1, 0]);
+        assert_eq!(ps.backgrounds(), &[30.0, 40.0, 10.0, 50.0, 20.0], "stable within a count");
+        assert_eq!(ps.max_count(), 3);
+        let mut after = vec![0.0; 5];
+        ps.true_rates_at(Point::new(0.0, 0.0), 0.5, ps.max_count(), &mut after);
+        let perm = [2, 3, 0, 4, 1];
+        for k in 0..5 {
+            assert!((after[k] - before[perm[k]]).abs() < 1e-12);
+        }
     }
 
     #[test]

@@ -19,10 +19,10 @@
 //!
 //! let s = Scenario::load(None, &["filter.particles=500".into()]).unwrap();
 //! let mut session = Session::new(&s, 1, Box::new(ActivePlanner::new()));
-//! let r = session.handle_line(r#"{"t": 0.0, "x": 1.0, "y": 1.0, "heading": 0.5, "cps": 520.0}"#);
+//! let r = session.handle_line(r#"{"t": 0.0, "x": 5.0, "y": 5.0, "heading": 0.5, "cps": 520.0}"#);
 //! assert_eq!(r.handled, Handled::Stepped);
 //! assert!(r.line.starts_with(r#"{"type":"command","t":0.0,"iteration":1,"command":{"#));
-//! let r = session.handle_line(r#"{"t": -1.0, "x": 1.0, "y": 1.0, "heading": 0.5, "cps": 520.0}"#);
+//! let r = session.handle_line(r#"{"t": -1.0, "x": 5.0, "y": 5.0, "heading": 0.5, "cps": 520.0}"#);
 //! assert_eq!(r.handled, Handled::Rejected);
 //! assert_eq!(session.iterations(), 1);
 //! ```

@@ -62,6 +62,14 @@ impl<R: BufRead, W: Write> StreamLink<R, W> {
     pub fn new(reader: R, writer: W) -> Self {
         Self { reader, writer }
     }
+
+    pub fn reader_mut(&mut self) -> &mut R {
+        &mut self.reader
+    }
+
+    pub fn writer_mut(&mut self) -> &mut W {
+        &mut self.writer
+    }
 }
 
 impl<R: BufRead, W: Write> Link for StreamLink<R, W> {

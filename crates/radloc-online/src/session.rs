@@ -78,7 +78,7 @@ pub struct Session {
     last_estimate: Estimate,
     last_reply: Option<String>,
     violations: usize,
-    observer: Option<Box<dyn SurveyObserver>>,
+    observer: Option<Box<dyn SurveyObserver + Send>>,
     started: Instant,
 }
 
@@ -114,7 +114,7 @@ impl Session {
     }
 
     /// Attaches an observer called after every step (figures, logs).
-    pub fn with_observer(mut self, observer: Box<dyn SurveyObserver>) -> Self {
+    pub fn with_observer(mut self, observer: Box<dyn SurveyObserver + Send>) -> Self {
         self.observer = Some(observer);
         self
     }

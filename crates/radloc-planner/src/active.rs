@@ -20,7 +20,7 @@
 //! particles per free cell) is computed only when a sub-goal is chosen and
 //! the robot's own cell is not the answer.
 
-use crate::global::{self, NextBest};
+use crate::global::{self, GlobalOptions, NextBest, TargetRule};
 use crate::local::{self, EntropyScratch};
 use crate::navigation::{Field, NavGrid};
 use crate::repulsion::repulsion;
@@ -106,6 +106,8 @@ pub struct ActivePlanner {
     steering: Steering,
     /// Longest distance (m) from the robot to the steering point; None: no limit.
     carrot: Option<Real>,
+    target: TargetRule,
+    curiosity_cost: bool,
     nav: Option<NavGrid>,
     field: Option<Field>,
     subgoal: Option<usize>,
@@ -130,6 +132,8 @@ impl Default for ActivePlanner {
             threads: CuriosityThreads::default(),
             steering: Steering::default(),
             carrot: Some(DEFAULT_CARROT),
+            target: TargetRule::default(),
+            curiosity_cost: true,
             nav: None,
             field: None,
             subgoal: None,
@@ -162,6 +166,18 @@ impl ActivePlanner {
     /// point is pulled in along the (free) segment to it. None: no limit.
     pub fn with_carrot(mut self, carrot: Option<Real>) -> Self {
         self.carrot = carrot;
+        self
+    }
+
+    /// Chooses the global planner's target rule (default: the paper's).
+    pub fn with_target_rule(mut self, target: TargetRule) -> Self {
+        self.target = target;
+        self
+    }
+
+    /// Turns the curiosity term of the path cost on (paper) or off.
+    pub fn with_curiosity_cost(mut self, on: bool) -> Self {
+        self.curiosity_cost = on;
         self
     }
 
@@ -212,13 +228,12 @@ impl ActivePlanner {
                 self.info.curiosity_computed = true;
                 self.stats.curiosity_passes += 1;
             }
-            let nb = global::next_best_cell(
-                &map.cells,
-                world.visits,
-                robot,
-                &self.curiosity,
-                map.planner.eight_connected,
-            );
+            let opts = GlobalOptions {
+                eight_connected: map.planner.eight_connected,
+                target: self.target,
+                curiosity_cost: self.curiosity_cost,
+            };
+            let nb = global::next_best_cell_with(&map.cells, world.visits, robot, &self.curiosity, &opts);
             self.subgoal = nb.as_ref().map(|n| n.cell);
             if nb.is_some() {
                 self.stats.subgoals += 1;

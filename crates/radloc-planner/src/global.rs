@@ -165,6 +165,67 @@ pub struct NextBest {
     pub rule: NextBestRule,
 }
 
+/// Which unvisited cell the global planner's search aims at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TargetRule {
+    /// algorithm.md §5.5 (paper): the most curious unvisited cell.
+    #[default]
+    MostCurious,
+    /// The unvisited cell of the lowest path cost (study option).
+    Cheapest,
+    /// The unvisited cell of the highest curiosity per path cost, C_j /
+    /// (cost_j + δ) (study option).
+    CuriosityPerCost,
+}
+
+/// Options of the global planner's search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GlobalOptions {
+    /// 8-connected cell graph (else 4).
+    pub eight_connected: bool,
+    pub target: TargetRule,
+    /// Add the curiosity term δ·C̄/(C_j + ε) to the step cost (paper);
+    /// false: plain distances (study option).
+    pub curiosity_cost: bool,
+}
+
+impl GlobalOptions {
+    /// The paper's rules with the map's neighbourhood.
+    pub fn paper(eight_connected: bool) -> Self {
+        Self {
+            eight_connected,
+            target: TargetRule::MostCurious,
+            curiosity_cost: true,
+        }
+    }
+}
+
+/// Dijkstra from `start` over the free cells: (cost, parent) per cell,
+/// infinite cost and `usize::MAX` parent where unreachable.
+fn costs_from(cells: &CellGrid, penalty: &[Real], start: usize, eight: bool) -> (Vec<Real>, Vec<usize>) {
+    let n = cells.len();
+    let c = cells.centres();
+    let mut g = vec![Real::INFINITY; n];
+    let mut parent = vec![usize::MAX; n];
+    let mut heap = BinaryHeap::new();
+    g[start] = 0.0;
+    heap.push(Open { f: 0.0, g: 0.0, node: start });
+    while let Some(Open { g: gi, node: i, .. }) = heap.pop() {
+        if gi > g[i] {
+            continue;
+        }
+        for j in cells.neighbours(i, eight) {
+            let gj = gi + c[i].dist(c[j]) + penalty[j];
+            if gj < g[j] {
+                g[j] = gj;
+                parent[j] = i;
+                heap.push(Open { f: gj, g: gj, node: j });
+            }
+        }
+    }
+    (g, parent)
+}
+
 /// Whether [`next_best_cell`] needs the curiosity: false when the robot's
 /// own cell is free and unvisited, or every cell is visited.
 pub fn needs_curiosity(cells: &CellGrid, visits: &Visits, robot: Point) -> bool {
@@ -174,15 +235,26 @@ pub fn needs_curiosity(cells: &CellGrid, visits: &Visits, robot: Point) -> bool 
     !matches!(cells.free_cell_of(robot), Some(k) if !visits.is_visited(k))
 }
 
-/// The next-best cell (see the module docs); None when every cell is
-/// visited. `curiosity` is per free cell; it may be empty when
-/// [`needs_curiosity`] is false.
+/// The next-best cell (see the module docs) under the paper's rules; None
+/// when every cell is visited. `curiosity` is per free cell; it may be
+/// empty when [`needs_curiosity`] is false.
 pub fn next_best_cell(
     cells: &CellGrid,
     visits: &Visits,
     robot: Point,
     curiosity: &[Real],
     eight: bool,
+) -> Option<NextBest> {
+    next_best_cell_with(cells, visits, robot, curiosity, &GlobalOptions::paper(eight))
+}
+
+/// [`next_best_cell`] with options.
+pub fn next_best_cell_with(
+    cells: &CellGrid,
+    visits: &Visits,
+    robot: Point,
+    curiosity: &[Real],
+    opts: &GlobalOptions,
 ) -> Option<NextBest> {
     if visits.all_visited() || cells.is_empty() {
         return None;
@@ -199,17 +271,55 @@ pub fn next_best_cell(
     }
     let c = cells.centres();
     let unvisited = || (0..cells.len()).filter(|&k| !visits.is_visited(k));
-    // Most curious unvisited cell; ties to the nearer, then the lower index.
-    let target = unvisited()
-        .max_by(|&a, &b| {
-            curiosity[a]
-                .total_cmp(&curiosity[b])
-                .then(robot.dist2(c[b]).total_cmp(&robot.dist2(c[a])))
-                .then(b.cmp(&a))
-        })
-        .expect("some cell is unvisited");
     let start = cells.nearest_free(robot).expect("non-empty grid");
-    match cell_path(cells, curiosity, start, target, eight) {
+    let penalty = if opts.curiosity_cost {
+        entry_penalties(cells.size, curiosity)
+    } else {
+        vec![0.0; cells.len()]
+    };
+    let nearest = || {
+        unvisited()
+            .min_by(|&a, &b| robot.dist2(c[a]).total_cmp(&robot.dist2(c[b])).then(a.cmp(&b)))
+            .expect("some cell is unvisited")
+    };
+    let (target, path) = match opts.target {
+        TargetRule::MostCurious => {
+            // Ties to the nearer, then the lower index.
+            let target = unvisited()
+                .max_by(|&a, &b| {
+                    curiosity[a]
+                        .total_cmp(&curiosity[b])
+                        .then(robot.dist2(c[b]).total_cmp(&robot.dist2(c[a])))
+                        .then(b.cmp(&a))
+                })
+                .expect("some cell is unvisited");
+            (target, path_with_penalties(cells, &penalty, start, target, opts.eight_connected))
+        }
+        rule => {
+            let (cost, parent) = costs_from(cells, &penalty, start, opts.eight_connected);
+            let score = |k: usize| match rule {
+                TargetRule::Cheapest => -cost[k],
+                _ => curiosity[k] / (cost[k] + cells.size),
+            };
+            let best = unvisited()
+                .filter(|&k| cost[k].is_finite())
+                .max_by(|&a, &b| score(a).total_cmp(&score(b)).then(b.cmp(&a)));
+            match best {
+                Some(t) => {
+                    let mut path = vec![t];
+                    let mut k = t;
+                    while k != start {
+                        k = parent[k];
+                        path.push(k);
+                    }
+                    path.reverse();
+                    (t, Some(path))
+                }
+                None => (nearest(), None),
+            }
+        }
+    };
+    match path {
         Some(path) => {
             let cell = *path
                 .iter()
@@ -222,17 +332,12 @@ pub fn next_best_cell(
                 rule: NextBestRule::OnPath,
             })
         }
-        None => {
-            let cell = unvisited()
-                .min_by(|&a, &b| robot.dist2(c[a]).total_cmp(&robot.dist2(c[b])).then(a.cmp(&b)))
-                .expect("some cell is unvisited");
-            Some(NextBest {
-                cell,
-                target: Some(target),
-                path: Vec::new(),
-                rule: NextBestRule::Nearest,
-            })
-        }
+        None => Some(NextBest {
+            cell: nearest(),
+            target: Some(target),
+            path: Vec::new(),
+            rule: NextBestRule::Nearest,
+        }),
     }
 }
 

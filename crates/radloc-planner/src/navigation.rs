@@ -92,32 +92,51 @@ impl NavGrid {
         let res = RESOLUTION.max((w * h / MAX_NODES as Real).sqrt());
         let nx = ((w / res).ceil() as usize).max(1);
         let ny = ((h / res).ceil() as usize).max(1);
+        let diag = res * std::f64::consts::SQRT_2;
+        let boxes: Vec<(Point, Point)> = region.obstacles().iter().map(|r| ring_box(r)).collect();
+        let term = |radius: Real, d: Real| {
+            let e = radius - d;
+            if e > 0.0 { e * e } else { 0.0 }
+        };
         let mut factor = vec![Real::INFINITY; nx * ny];
+        // Clearance (m) to the nearest ring, or a lower bound above `diag`.
         let mut clearance = vec![0.0; nx * ny];
         let centre = |i: usize, j: usize| Point::new(min.x + (i as Real + 0.5) * res, min.y + (j as Real + 0.5) * res);
         for j in 0..ny {
             for i in 0..nx {
                 let p = centre(i, j);
-                if region.is_free(p) {
-                    let k = j * nx + i;
-                    factor[k] = 1.0 + CLEARANCE_WEIGHT * repulsion(region, p, boundary_radius, obstacle_radius);
-                    let mut c = region.dist_to_boundary(p);
-                    for o in 0..region.obstacles().len() {
-                        c = c.min(region.dist_to_obstacle(o, p));
-                    }
-                    clearance[k] = c;
+                if !region.is_free(p) {
+                    continue;
                 }
+                let k = j * nx + i;
+                let db = region.dist_to_boundary(p);
+                let mut g = term(boundary_radius, db);
+                let mut c = db;
+                for (o, &(lo, hi)) in boxes.iter().enumerate() {
+                    let bx = (lo.x - p.x).max(p.x - hi.x).max(0.0);
+                    let by = (lo.y - p.y).max(p.y - hi.y).max(0.0);
+                    let bd = (bx * bx + by * by).sqrt();
+                    if bd <= obstacle_radius.max(diag) {
+                        let d = region.dist_to_obstacle(o, p);
+                        g += term(obstacle_radius, d);
+                        c = c.min(d);
+                    } else {
+                        c = c.min(bd);
+                    }
+                }
+                factor[k] = 1.0 + CLEARANCE_WEIGHT * g;
+                clearance[k] = c;
             }
         }
         let mut edges = vec![0u8; nx * ny];
-        let diag = res * std::f64::consts::SQRT_2;
+        // Each undirected edge once: directions 0..4 and their opposites 4..8.
         for j in 0..ny {
             for i in 0..nx {
                 let k = j * nx + i;
                 if !factor[k].is_finite() {
                     continue;
                 }
-                for (b, &(di, dj)) in DIRS.iter().enumerate() {
+                for (b, &(di, dj)) in DIRS.iter().enumerate().take(4) {
                     let (ni, nj) = (i as i64 + di, j as i64 + dj);
                     if ni < 0 || nj < 0 || ni >= nx as i64 || nj >= ny as i64 {
                         continue;
@@ -133,6 +152,7 @@ impl NavGrid {
                         || region.segment_is_free(centre(i, j), centre(ni as usize, nj as usize));
                     if free {
                         edges[k] |= 1 << b;
+                        edges[m] |= 1 << (b + 4);
                     }
                 }
             }
@@ -255,6 +275,15 @@ impl NavGrid {
         }
         Some(best)
     }
+}
+
+fn ring_box(ring: &[Point]) -> (Point, Point) {
+    let (mut lo, mut hi) = (ring[0], ring[0]);
+    for q in ring {
+        lo = Point::new(lo.x.min(q.x), lo.y.min(q.y));
+        hi = Point::new(hi.x.max(q.x), hi.y.max(q.y));
+    }
+    (lo, hi)
 }
 
 #[cfg(test)]

@@ -50,6 +50,8 @@ struct Run {
     all_localized_at: Option<usize>,
     decide_time: Duration,
     max_decide: Duration,
+    /// Decision times (µs) by kind: local, global with curiosity, other global.
+    times: [Vec<Real>; 3],
     decisions: usize,
     start_vertex: usize,
 }
@@ -70,6 +72,14 @@ fn run(s: &Scenario, seed: u64) -> Run {
     let mut planner = ActivePlanner::new();
     if let Some(c) = std::env::var("RADLOC_CARROT").ok().and_then(|v| v.parse::<Real>().ok()) {
         planner = planner.with_carrot((c > 0.0).then_some(c));
+    }
+    match std::env::var("RADLOC_TARGET").as_deref() {
+        Ok("cheapest") => planner = planner.with_target_rule(radloc_planner::global::TargetRule::Cheapest),
+        Ok("per-cost") => planner = planner.with_target_rule(radloc_planner::global::TargetRule::CuriosityPerCost),
+        _ => {}
+    }
+    if std::env::var("RADLOC_NO_CURIOSITY_COST").is_ok() {
+        planner = planner.with_curiosity_cost(false);
     }
     if std::env::var("RADLOC_NEXT_CELL").is_ok() {
         planner = planner.with_steering(radloc_planner::active::Steering::NextCell);
@@ -124,6 +134,12 @@ fn run(s: &Scenario, seed: u64) -> Run {
             visits: &visits,
         });
         let el = t0.elapsed();
+        let kind = match (d.mode, planner.last_info().curiosity_computed) {
+            (Mode::Local, _) => 0,
+            (_, true) => 1,
+            _ => 2,
+        };
+        r.times[kind].push(el.as_secs_f64() * 1e6);
         r.decide_time += el;
         r.max_decide = r.max_decide.max(el);
         r.decisions += 1;
@@ -269,4 +285,20 @@ fn study_reference_site() {
         time.as_secs_f64() * 1e6 / decisions as Real,
         max.as_secs_f64() * 1e6
     );
+    for (k, name) in ["local", "global, curiosity computed", "global, sub-goal kept"].iter().enumerate() {
+        let mut v: Vec<Real> = runs.iter().flat_map(|r| r.times[k].iter().copied()).collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        if v.is_empty() {
+            continue;
+        }
+        let q = |f: Real| v[((v.len() - 1) as Real * f).round() as usize];
+        eprintln!(
+            "  {name}: {} decisions, mean {:.0} µs, median {:.0}, p99 {:.0}, max {:.0}",
+            v.len(),
+            v.iter().sum::<Real>() / v.len() as Real,
+            q(0.5),
+            q(0.99),
+            q(1.0)
+        );
+    }
 }

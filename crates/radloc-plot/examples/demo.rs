@@ -128,7 +128,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             s
         })
         .collect();
-    let gif = write_gif(&gif_frames, &out.join("survey.gif"), &GifOptions::default())?;
+    let gif_opts = GifOptions::default();
+    let gif = write_gif(&gif_frames, &out.join("survey.gif"), &gif_opts)?;
+    // One frame as PNG at the GIF's size, to compare with the GIF.
+    let mut small = gif_opts.figure_options();
+    small.png = true;
+    written.extend(draw_snapshot(&gif_frames[20], &out.join("gif_frame_20"), &small)?);
     written.push(gif.clone());
     let gif_time = t2.elapsed();
 

@@ -22,7 +22,7 @@ pub(crate) fn fmt_auto(v: f64) -> String {
 
 /// Height of an x-axis label area with tick labels and a title.
 pub(crate) fn axis_height(f: &Fonts) -> u32 {
-    (f.tick * 1.5 + f.label * 1.4 + f.px(8.0)) as u32
+    (f.tick * 1.3 + f.label * 1.25 + f.px(4.0)) as u32
 }
 
 /// Width of a y-axis label area with tick labels and a title.

@@ -256,6 +256,39 @@ pub(crate) fn polygon<DB: DrawingBackend>(
     Ok(())
 }
 
+/// A filled polygon with a rim of `rim` px drawn as a larger copy beneath
+/// it, scaled about `centre` (thick stroked outlines swamp small shapes).
+/// `inradius` is the distance from `centre` to the nearest edge.
+pub(crate) fn rimmed_polygon<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    pts: &[Px],
+    centre: Px,
+    inradius: f64,
+    fill: RGBAColor,
+    rim: (RGBAColor, f64),
+) -> DrawResult {
+    let k = 1.0 + rim.1 / inradius.max(0.5);
+    let big: Vec<Px> = pts
+        .iter()
+        .map(|p| (centre.0 + (p.0 - centre.0) * k, centre.1 + (p.1 - centre.1) * k))
+        .collect();
+    polygon(root, &big, Some(rim.0), None)?;
+    polygon(root, pts, Some(fill), None)
+}
+
+/// The incentre and inradius of a triangle.
+pub(crate) fn incircle(t: &[Px]) -> (Px, f64) {
+    let d = |a: Px, b: Px| ((a.0 - b.0).powi(2) + (a.1 - b.1).powi(2)).sqrt();
+    let (a, b, c) = (d(t[1], t[2]), d(t[0], t[2]), d(t[0], t[1]));
+    let p = a + b + c;
+    let centre = (
+        (a * t[0].0 + b * t[1].0 + c * t[2].0) / p,
+        (a * t[0].1 + b * t[1].1 + c * t[2].1) / p,
+    );
+    let area = ((t[1].0 - t[0].0) * (t[2].1 - t[0].1) - (t[2].0 - t[0].0) * (t[1].1 - t[0].1)).abs() / 2.0;
+    (centre, 2.0 * area / p)
+}
+
 /// A filled disc with an outline.
 pub(crate) fn disc<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
@@ -340,7 +373,7 @@ pub(crate) struct MarkSizes {
 impl MarkSizes {
     pub(crate) fn new(s: f64) -> Self {
         Self {
-            particle: (1.4 * s).max(1.0),
+            particle: (1.5 * s).max(1.0),
             star: (12.0 * s).max(5.0),
             estimate: (6.5 * s).max(3.0),
             robot: (26.0 * s).max(10.0),
@@ -358,7 +391,13 @@ pub(crate) fn point_mark<DB: DrawingBackend>(
 ) -> DrawResult {
     let edge = (z.line * 0.6).max(1.0);
     match mark {
-        Mark::Particle => disc(root, c, z.particle, Some(WHITE.mix(0.85)), None),
+        Mark::Particle => {
+            // A small square: crisper than a tiny rasterised circle.
+            let (x, y) = ipt(c);
+            let a = z.particle.floor() as i32;
+            let b = z.particle.ceil() as i32 - 1;
+            rect(root, (x - a, y - a), (x + b.max(0), y + b.max(0)), WHITE.mix(0.85).filled())
+        }
         Mark::TrueSource => {
             // Hollow, so that an estimate underneath stays visible.
             let mut pts = star_pts(c, z.star);
@@ -379,18 +418,16 @@ pub(crate) fn point_mark<DB: DrawingBackend>(
             disc(root, c, r + 1.0, None, Some((WHITE.to_rgba(), z.line + 2.0)))?;
             disc(root, c, r + 1.0, None, Some((ESTIMATE.to_rgba(), z.line)))
         }
-        Mark::Robot(h) => polygon(
-            root,
-            &triangle_pts(c, h, z.robot),
-            Some(BLACK.to_rgba()),
-            Some((WHITE.to_rgba(), edge * 1.5)),
-        ),
-        Mark::Start(h) => polygon(
-            root,
-            &triangle_pts(c, h, z.robot * 0.85),
-            Some(START.to_rgba()),
-            Some((BLACK.to_rgba(), edge)),
-        ),
+        Mark::Robot(h) => {
+            let t = triangle_pts(c, h, z.robot);
+            let (ic, ir) = incircle(&t);
+            rimmed_polygon(root, &t, ic, ir, BLACK.to_rgba(), (WHITE.to_rgba(), edge * 1.5))
+        }
+        Mark::Start(h) => {
+            let t = triangle_pts(c, h, z.robot * 0.85);
+            let (ic, ir) = incircle(&t);
+            rimmed_polygon(root, &t, ic, ir, START.to_rgba(), (BLACK.to_rgba(), edge))
+        }
         _ => Ok(()),
     }
 }
@@ -514,6 +551,13 @@ mod tests {
         assert_eq!(d.len(), 2);
         assert_eq!(d[0], vec![(0.0, 0.0), (3.0, 0.0)]);
         assert_eq!(d[1], vec![(5.0, 0.0), (8.0, 0.0)]);
+    }
+
+    #[test]
+    fn incircle_of_a_right_triangle() {
+        let (c, r) = incircle(&[(0.0, 0.0), (3.0, 0.0), (0.0, 4.0)]);
+        assert!((r - 1.0).abs() < 1e-12);
+        assert!((c.0 - 1.0).abs() < 1e-12 && (c.1 - 1.0).abs() < 1e-12);
     }
 
     #[test]

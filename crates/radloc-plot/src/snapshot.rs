@@ -398,17 +398,28 @@ impl Figure for SnapshotFigure<'_> {
         }
         if d.estimate_radius > 0.0 {
             let r_px = d.estimate_radius / f.metres_per_pixel;
+            let w = fonts.px(2.0).max(1.0);
             for e in &d.estimates {
-                let ring = marks::circle_pts(f.to_pixel(e.position), r_px);
-                marks::line(
-                    root,
-                    &ring,
-                    &clip,
-                    ESTIMATE.to_rgba(),
-                    fonts.px(2.0).max(1.0),
-                    None,
-                    Some((WHITE.mix(0.9), 1.0)),
-                )?;
+                let c = f.to_pixel(e.position);
+                let inside = clip.contains((c.0 - r_px - w, c.1 - r_px - w))
+                    && clip.contains((c.0 + r_px + w, c.1 + r_px + w));
+                if inside {
+                    // plotters' circle rasteriser draws rounder rings than a
+                    // thick polyline.
+                    marks::disc(root, c, r_px, None, Some((WHITE.mix(0.9), w + 2.0)))?;
+                    marks::disc(root, c, r_px, None, Some((ESTIMATE.to_rgba(), w)))?;
+                } else {
+                    let ring = marks::circle_pts(c, r_px);
+                    marks::line(
+                        root,
+                        &ring,
+                        &clip,
+                        ESTIMATE.to_rgba(),
+                        w,
+                        None,
+                        Some((WHITE.mix(0.9), 1.0)),
+                    )?;
+                }
             }
         }
         for e in &d.estimates {

@@ -79,7 +79,7 @@ pub fn paralyzable_counts_event_by_event(rate: Real, tau: Real, dt: Real, rng: &
 /// assert_eq!(detected_counts(0.0, &det, &mut rng), 0);
 /// ```
 pub fn detected_counts(true_rate: Real, params: &DetectorParams, rng: &mut RadRng) -> u64 {
-    if !(true_rate > 0.0) {
+    if true_rate.is_nan() || true_rate <= 0.0 {
         return 0;
     }
     let (tau, dt) = (params.dead_time, params.sample_period);

@@ -60,7 +60,7 @@ impl BackgroundField {
     /// Draws the field of a site from `params.field_seed`.
     pub fn new(params: &BackgroundParams) -> Self {
         let sigma = params.variation_sigma;
-        if !(sigma > 0.0) {
+        if sigma.is_nan() || sigma <= 0.0 {
             return Self {
                 rate: params.rate,
                 amplitude: 0.0,

@@ -1,0 +1,6 @@
+//! Integration tests of the live mode (one binary, shared helpers).
+
+mod bad_input;
+mod common;
+mod record;
+mod tcp;

@@ -1,0 +1,97 @@
+//! The study gives the same numbers on 1 or 2 threads, sharded and merged,
+//! and interrupted then resumed.
+
+use radloc_core::Scenario;
+use radloc_planner::active::ActivePlanner;
+use radloc_planner::{Map, Planner};
+use radloc_sim::study::{RunRecord, StudySpec, study_stats};
+use radloc_sim::study_io::{RunLog, dedup_sorted, execute, pending, read_runs};
+
+fn scenario() -> Scenario {
+    Scenario::load(None, &["filter.particles=400".into()]).unwrap()
+}
+
+fn factory(_: &Map) -> Box<dyn Planner> {
+    Box::new(ActivePlanner::new())
+}
+
+fn spec() -> StudySpec {
+    let mut s = StudySpec::paper(11, 4);
+    s.systematic_runs = 2;
+    s.no_source_runs = 1;
+    s
+}
+
+fn stats_json(records: &[RunRecord]) -> String {
+    let mut v = serde_json::to_value(study_stats(records)).unwrap();
+    // Wall times differ between runs; everything else must not.
+    strip_times(&mut v);
+    serde_json::to_string(&v).unwrap()
+}
+
+fn strip_times(v: &mut serde_json::Value) {
+    match v {
+        serde_json::Value::Object(m) => {
+            m.remove("wall_time_s");
+            m.values_mut().for_each(strip_times);
+        }
+        serde_json::Value::Array(a) => a.iter_mut().for_each(strip_times),
+        _ => {}
+    }
+}
+
+fn run(jobs: &[radloc_sim::study::Job], threads: usize) -> Vec<RunRecord> {
+    let s = scenario();
+    execute(&s, &spec(), jobs, &factory, threads, &|_| {}).unwrap()
+}
+
+#[test]
+fn threads_shards_and_resume_agree() {
+    let spec = spec();
+    let all = spec.jobs();
+    assert_eq!(all.len(), 4 + 2 + 2 + 3);
+    let one = run(&all, 1);
+    let two = run(&all, 2);
+    let a = stats_json(&one);
+    assert_eq!(a, stats_json(&two), "1 thread vs 2 threads");
+    for (x, y) in one.iter().zip(&two) {
+        assert_eq!(x.iterations, y.iterations);
+        assert_eq!(x.metrics, y.metrics);
+    }
+
+    // Shards 1/2 and 2/2 merged.
+    let mut merged = run(&spec.shard(1, 2), 2);
+    merged.extend(run(&spec.shard(2, 2), 1));
+    let merged = dedup_sorted(merged);
+    assert_eq!(a, stats_json(&merged), "sharded and merged");
+
+    // Interrupted after a few runs (a truncated last line from a crash),
+    // then resumed from runs.jsonl.
+    let dir = std::env::temp_dir().join(format!("radloc-study-resume-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("runs.jsonl");
+    let _ = std::fs::remove_file(&path);
+    {
+        let log = RunLog::open(&path).unwrap();
+        for r in one.iter().take(5) {
+            log.append(r).unwrap();
+        }
+    }
+    let mut text = std::fs::read_to_string(&path).unwrap();
+    text.push_str("{\"job\": {\"series\"");
+    std::fs::write(&path, text).unwrap();
+    let done = read_runs(&path).unwrap();
+    assert_eq!(done.len(), 5, "the truncated line is skipped");
+    let todo = pending(&all, &done);
+    assert_eq!(todo.len(), all.len() - 5);
+    let log = RunLog::open(&path).unwrap();
+    let rest = {
+        let s = scenario();
+        execute(&s, &spec, &todo, &factory, 2, &|r| log.append(r).unwrap()).unwrap()
+    };
+    let resumed = dedup_sorted(read_runs(&path).unwrap());
+    assert_eq!(resumed.len(), all.len());
+    assert_eq!(rest.len(), todo.len());
+    assert_eq!(a, stats_json(&resumed), "interrupted and resumed");
+    std::fs::remove_dir_all(&dir).ok();
+}
