@@ -58,6 +58,18 @@ pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut
         }
         return;
     }
+    if k == 2 {
+        let keep = cost(0, 0) + cost(1, 1);
+        let swap = cost(1, 0) + cost(0, 1);
+        if swap < keep {
+            out[0] = 1;
+            out[1] = 0;
+        } else {
+            out[0] = 0;
+            out[1] = 1;
+        }
+        return;
+    }
     if k <= EXHAUSTIVE_MAX {
         // cost[slot][source], then every permutation.
         let mut c = [[0.0; EXHAUSTIVE_MAX]; EXHAUSTIVE_MAX];
@@ -143,19 +155,31 @@ pub fn align_subset(ps: &ParticleSet, members: &[usize], weights: &[Real], refer
         members: members.to_vec(),
         perm: vec![0; members.len() * k],
     };
-    if k == 0 {
-        return al;
+    match k {
+        0 => return al,
+        1 => return al, // one source: nothing to permute (perm is all 0)
+        _ => {}
     }
     let mut target = positions(ps, reference, k);
-    let mut src = vec![(0.0, 0.0); k];
+    let mut src = [(0.0, 0.0); EXHAUSTIVE_MAX];
+    let mut src_big = vec![(0.0, 0.0); k];
     for pass in 0..2 {
         for (m, &i) in members.iter().enumerate() {
             debug_assert_eq!(ps.count(i), k);
-            for (j, s) in src.iter_mut().enumerate() {
-                let q = ps.source(i, j);
-                *s = (q.x, q.y);
+            let out = &mut al.perm[m * k..(m + 1) * k];
+            if k <= EXHAUSTIVE_MAX {
+                for (j, s) in src.iter_mut().enumerate().take(k) {
+                    let q = ps.source(i, j);
+                    *s = (q.x, q.y);
+                }
+                match_sources(&src[..k], &target, out);
+            } else {
+                for (j, s) in src_big.iter_mut().enumerate() {
+                    let q = ps.source(i, j);
+                    *s = (q.x, q.y);
+                }
+                match_sources(&src_big, &target, out);
             }
-            match_sources(&src, &target, &mut al.perm[m * k..(m + 1) * k]);
         }
         if pass == 0 {
             let mom = moments(ps, &al, weights);

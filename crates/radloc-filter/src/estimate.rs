@@ -80,7 +80,16 @@ pub fn estimate(ps: &ParticleSet, w: &[Real], valid_variance: Real) -> Estimate 
         expected += wi * r as Real;
     }
     let (count, count_fallback) = choose_count(&mass, expected);
-    let members: Vec<usize> = (0..ps.len()).filter(|&i| ps.count(i) == count).collect();
+    // Particles whose weight is below 1e-12 of the subset's largest change
+    // the means by less than that relative amount: they are left out.
+    let wmax = (0..ps.len())
+        .filter(|&i| ps.count(i) == count)
+        .map(|i| w[i])
+        .fold(0.0, Real::max);
+    let floor = wmax * 1e-12;
+    let members: Vec<usize> = (0..ps.len())
+        .filter(|&i| ps.count(i) == count && (w[i] > floor || wmax == 0.0))
+        .collect();
     if members.is_empty() {
         return Estimate {
             expected_count: expected,

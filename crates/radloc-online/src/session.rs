@@ -202,7 +202,8 @@ impl Session {
             Ok(Verdict::Outside(warning)) => {
                 let pose = pose_of(&z);
                 let command = back_inside(self.engine.map(), pose);
-                let mut r = self.command_reply(z.t, command, Mode::Global, false, &self.last_estimate);
+                let turn = command.v == 0.0;
+                let mut r = self.command_reply(z.t, command, Mode::Global, turn, &self.last_estimate);
                 r.warning = Some(warning);
                 Response {
                     line: Reply::Command(r).to_line(),

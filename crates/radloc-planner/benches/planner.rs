@@ -64,6 +64,16 @@ fn bench(c: &mut Criterion) {
             black_box(out[0])
         })
     });
+    let slots = pf.particles().max_count();
+    let mut tr = vec![0.0; pf.weights().len()];
+    c.bench_function("true rates only at 29 cells N=1e4", |b| {
+        b.iter(|| {
+            for &p in cells.centres() {
+                pf.particles().true_rates_at(p, 0.5, slots, &mut tr);
+            }
+            black_box(tr[0])
+        })
+    });
     c.bench_function("curiosity of 29 cells N=1e4 (rayon)", |b| {
         b.iter(|| {
             curiosity_parallel(&pf, black_box(cells.centres()), &mut out);

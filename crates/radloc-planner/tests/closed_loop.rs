@@ -232,6 +232,10 @@ fn scenario_cell_counts() {
 }
 
 /// The figures of the brief: ~20 seeds on the reference site at N = 10^4.
+/// Environment: RADLOC_SEEDS (20), RADLOC_SCENARIO (reference-site),
+/// RADLOC_SET ("key=value ..." overrides), and the planner options read by
+/// `run` (RADLOC_TARGET = cheapest | per-cost, RADLOC_CARROT = metres or 0,
+/// RADLOC_NEXT_CELL, RADLOC_NO_CURIOSITY_COST).
 #[test]
 #[ignore]
 fn study_reference_site() {
@@ -240,7 +244,8 @@ fn study_reference_site() {
         .map(|v| v.split_whitespace().map(String::from).collect())
         .unwrap_or_default();
     let extra: Vec<&str> = extra.iter().map(|s| s.as_str()).collect();
-    let s = scenario("reference-site", &extra);
+    let name = std::env::var("RADLOC_SCENARIO").unwrap_or_else(|_| "reference-site".into());
+    let s = scenario(&name, &extra);
     let runs: Vec<Run> = (0..seeds).map(|seed| run(&s, seed)).collect();
     let n = runs.len() as Real;
     let it: Vec<Real> = runs.iter().map(|r| r.iterations as Real).collect();

@@ -102,7 +102,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut frames = Vec::new();
     for (k, &it) in [10usize, 60, 140, 239].iter().enumerate() {
         let snap = snapshot(&region, &field, &truth, &poses[..=it], it, k, &mut rng);
-        written.extend(draw_snapshot(&snap, &out.join(format!("snapshot_{it:04}")), &opts)?);
+        written.extend(draw_snapshot(
+            &snap,
+            &out.join(format!("snapshot_{it:04}")),
+            &opts,
+        )?);
         frames.push(snap);
     }
     // Progress.
@@ -113,8 +117,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // Study figures.
     let t1 = Instant::now();
     let study = study_data(&truth, &mut rng);
-    written.extend(draw_error_pattern(&study, &out.join("error_pattern"), &opts)?);
-    written.extend(draw_iteration_histogram(&study, &out.join("iterations"), &opts)?);
+    written.extend(draw_error_pattern(
+        &study,
+        &out.join("error_pattern"),
+        &opts,
+    )?);
+    written.extend(draw_iteration_histogram(
+        &study,
+        &out.join("iterations"),
+        &opts,
+    )?);
     let study_time = t1.elapsed();
 
     // GIF: every 8th iteration.
@@ -133,7 +145,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // One frame as PNG at the GIF's size, to compare with the GIF.
     let mut small = gif_opts.figure_options();
     small.png = true;
-    written.extend(draw_snapshot(&gif_frames[20], &out.join("gif_frame_20"), &small)?);
+    written.extend(draw_snapshot(
+        &gif_frames[20],
+        &out.join("gif_frame_20"),
+        &small,
+    )?);
     written.push(gif.clone());
     let gif_time = t2.elapsed();
 
@@ -145,17 +161,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
              only demonstrates the figures.",
         )
         .with_summary(
-            vec!["source".into(), "nuclide".into(), "localized at".into(), "final error (m)".into()],
+            vec![
+                "source".into(),
+                "nuclide".into(),
+                "localized at".into(),
+                "final error (m)".into(),
+            ],
             vec![
                 vec!["S1".into(), "Cs-137".into(), "31".into(), "0.32".into()],
                 vec!["S2".into(), "Co-60".into(), "92".into(), "0.41".into()],
                 vec!["S3".into(), "Co-60".into(), "151".into(), "0.77".into()],
             ],
         )
-        .with_figure_file("Survey map: samples per cell, trajectory and true sources.", &out.join("map.png"))?
+        .with_figure_file(
+            "Survey map: samples per cell, trajectory and true sources.",
+            &out.join("map.png"),
+        )?
         .with_figure_file("Snapshot at iteration 239.", &out.join("snapshot_0239.svg"))?
         .with_figure_file("Progress of the survey.", &out.join("progress.png"))?
-        .with_figure_file("Error pattern over the study's runs.", &out.join("error_pattern.png"))?
+        .with_figure_file(
+            "Error pattern over the study's runs.",
+            &out.join("error_pattern.png"),
+        )?
         .with_figure_file("Total iterations per planner.", &out.join("iterations.png"))?
         .with_figure_file("The survey, every 8th iteration.", &gif)?
         .with_parameters(radloc_core::scenario::REFERENCE_SITE_TOML);
@@ -166,8 +193,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "per-survey figures (map, 4 snapshots with a 200×200 heatmap and 2000 particles, progress; PNG + SVG): {:.3} s",
         survey_time.as_secs_f64()
     );
-    println!("study figures (error pattern, histogram): {:.3} s", study_time.as_secs_f64());
-    println!("GIF ({} frames): {:.3} s", gif_frames.len(), gif_time.as_secs_f64());
+    println!(
+        "study figures (error pattern, histogram): {:.3} s",
+        study_time.as_secs_f64()
+    );
+    println!(
+        "GIF ({} frames): {:.3} s",
+        gif_frames.len(),
+        gif_time.as_secs_f64()
+    );
     println!("report: {:.3} s", report_time.as_secs_f64());
     for p in &written {
         println!("{}", p.display());
@@ -182,7 +216,10 @@ fn progress_data(n: usize, truth: &[LabelledPoint], rng: &mut Rng) -> ProgressDa
     let expected_sources = iterations
         .iter()
         .map(|&i| {
-            let base = found_at.iter().filter(|&&a| i >= a.saturating_sub(10)).count() as f64;
+            let base = found_at
+                .iter()
+                .filter(|&&a| i >= a.saturating_sub(10))
+                .count() as f64;
             (0.6 + base + 0.15 * rng.normal()).max(0.0)
         })
         .collect();
@@ -225,7 +262,11 @@ fn progress_data(n: usize, truth: &[LabelledPoint], rng: &mut Rng) -> ProgressDa
 }
 
 fn study_data(truth: &[LabelledPoint], rng: &mut Rng) -> StudyData {
-    let planners = [("proposed", 1.0, 260.0), ("systematic", 1.8, 420.0), ("greedy", 1.3, 330.0)];
+    let planners = [
+        ("proposed", 1.0, 260.0),
+        ("systematic", 1.8, 420.0),
+        ("greedy", 1.3, 330.0),
+    ];
     let n = 400;
     StudyData {
         planners: planners
@@ -321,7 +362,10 @@ fn snapshot(
         .collect();
     let pose = *poses.last().expect("a pose");
     let mut snap = SnapshotData::new(region.clone(), iteration);
-    snap.subtitle = Some(format!("E[r] = {:.1}", found as Real + 0.2 / (stage + 1) as Real));
+    snap.subtitle = Some(format!(
+        "E[r] = {:.1}",
+        found as Real + 0.2 / (stage + 1) as Real
+    ));
     snap.field = Some(field.clone());
     snap.particles = particles;
     snap.trajectory = poses.iter().map(|p| p.position()).collect();

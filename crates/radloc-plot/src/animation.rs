@@ -69,7 +69,10 @@ pub fn write_gif(
         return Err(PlotError::Data("gif: frames larger than 65535 px".into()));
     }
     if !(opts.fps.is_finite() && opts.fps > 0.0) {
-        return Err(PlotError::Data(format!("gif: fps must be positive, not {}", opts.fps)));
+        return Err(PlotError::Data(format!(
+            "gif: fps must be positive, not {}",
+            opts.fps
+        )));
     }
     for fr in frames {
         fr.check()?;
@@ -137,14 +140,15 @@ impl Palette {
             let m = |i: usize| (a[i] as f64 + (b[i] as f64 - a[i] as f64) * t).round() as u8;
             [m(0), m(1), m(2)]
         };
-        let (e, s) = ([ESTIMATE.0, ESTIMATE.1, ESTIMATE.2], [START.0, START.1, START.2]);
-        for k in 0..16 {
-            let t = k as f64 / 15.0;
-            c.push(if t <= 0.5 {
-                mix([255, 255, 255], e, t * 2.0)
-            } else {
-                mix(e, [0, 0, 0], (t - 0.5) * 1.6)
-            });
+        let (e, s) = (
+            [ESTIMATE.0, ESTIMATE.1, ESTIMATE.2],
+            [START.0, START.1, START.2],
+        );
+        for k in 0..8 {
+            c.push(mix([255, 255, 255], e, (k + 1) as f64 / 8.0));
+        }
+        for k in 0..8 {
+            c.push(mix(e, [0, 0, 0], (k + 1) as f64 / 10.0));
         }
         for k in 0..8 {
             c.push(mix(s, [255, 255, 255], k as f64 / 9.0));
@@ -202,7 +206,13 @@ mod tests {
     fn palette_holds_the_figure_colours_exactly() {
         let mut p = Palette::new();
         assert_eq!(p.rgb.len(), 768);
-        for c in [[0u8, 0, 0], [255, 255, 255], [68, 1, 84], [253, 231, 37], [213, 94, 0]] {
+        for c in [
+            [0u8, 0, 0],
+            [255, 255, 255],
+            [68, 1, 84],
+            [253, 231, 37],
+            [213, 94, 0],
+        ] {
             let i = p.index(&c)[0] as usize;
             assert_eq!(&p.rgb[3 * i..3 * i + 3], &c, "{c:?}");
         }

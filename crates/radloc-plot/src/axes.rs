@@ -87,7 +87,10 @@ pub(crate) fn draw_map_axes<DB: DrawingBackend>(
     root.draw_text(
         "x (m)",
         &text_style(fonts.label, BLACK, HPos::Center, VPos::Top),
-        (xc, b + tick_len + (fonts.tick * 1.35) as i32 + fonts.px(4.0) as i32),
+        (
+            xc,
+            b + tick_len + (fonts.tick * 1.35) as i32 + fonts.px(4.0) as i32,
+        ),
     )?;
     let yc = (f.top + f.bottom()) / 2;
     let x_title = l - tick_len - (fonts.tick * 2.3) as i32 - (fonts.label * 0.7) as i32;

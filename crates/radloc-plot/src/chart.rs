@@ -40,7 +40,13 @@ pub(crate) fn mesh<DB: DrawingBackend>(
     n_x: usize,
     n_y: usize,
 ) -> DrawResult {
-    let fx = move |v: &f64| if x_labels { fmt_auto(*v) } else { String::new() };
+    let fx = move |v: &f64| {
+        if x_labels {
+            fmt_auto(*v)
+        } else {
+            String::new()
+        }
+    };
     let fy = |v: &f64| fmt_auto(*v);
     let mut m = chart.configure_mesh();
     m.disable_x_mesh()

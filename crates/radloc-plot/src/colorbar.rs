@@ -150,16 +150,26 @@ pub(crate) fn draw_count_colorbar<DB: DrawingBackend>(
 ) -> DrawResult {
     let n = max_count + 1;
     let block = h as f64 / n as f64;
-    for c in 0..n {
-        let y1 = top as f64 + h as f64 - c as f64 * block;
-        let y0 = y1 - block;
-        let col = colour(c);
-        rect(
-            root,
-            (x, y0.round() as i32),
-            (x + w - 1, y1.round() as i32 - 1),
-            plotters::style::Color::filled(&col),
-        )?;
+    // One bitmap, so that PNG and SVG show the same blocks without seams.
+    let (w, h) = (w.max(2), h.max(2));
+    let mut buf = vec![0u8; (w * h * 3) as usize];
+    let block_of = |r: i32| ((h - 1 - r) as f64 / block).floor().min(max_count as f64) as usize;
+    for r in 0..h {
+        let c = block_of(r);
+        // A white seam between blocks tall enough to show one.
+        let seam = block >= 5.0 && r > 0 && block_of(r - 1) != c;
+        let col = if seam {
+            RGBColor(255, 255, 255)
+        } else {
+            colour(c)
+        };
+        for q in 0..w {
+            let i = ((r * w + q) * 3) as usize;
+            buf[i..i + 3].copy_from_slice(&[col.0, col.1, col.2]);
+        }
+    }
+    if let Some(img) = BitMapElement::with_owned_buffer((x, top), (w as u32, h as u32), buf) {
+        root.draw(&img)?;
     }
     rect(root, (x - 1, top - 1), (x + w, top + h), stroke(BLACK, 1.0))?;
     let step = nice_step(n as f64 / 10.0).max(1.0) as usize;

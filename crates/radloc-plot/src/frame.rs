@@ -186,7 +186,12 @@ mod tests {
 
     #[test]
     fn pixel_round_trip_and_equal_scale() {
-        let l = MapLayout::new((Point::new(0.1, 0.0), Point::new(23.3, 16.4)), 1000, 800, 1.0);
+        let l = MapLayout::new(
+            (Point::new(0.1, 0.0), Point::new(23.3, 16.4)),
+            1000,
+            800,
+            1.0,
+        );
         let f = l.frame;
         assert!(f.width > 500 && f.height > 300, "{f:?}");
         // The whole bounding box is visible.
@@ -206,7 +211,12 @@ mod tests {
 
     #[test]
     fn tall_regions_are_centred_horizontally() {
-        let l = MapLayout::new((Point::new(0.0, 0.0), Point::new(5.0, 40.0)), 1000, 800, 1.0);
+        let l = MapLayout::new(
+            (Point::new(0.0, 0.0), Point::new(5.0, 40.0)),
+            1000,
+            800,
+            1.0,
+        );
         let f = l.frame;
         assert!(f.width < f.height);
         assert!(f.left > 200, "{f:?}");

@@ -14,10 +14,37 @@
 //! for categories.
 //!
 //! Units: metres for positions, counts per second (cps) for rates.
+//!
+//! | figure | function | data |
+//! |---|---|---|
+//! | survey map (paper Fig. 1a) | [`draw_map`] | [`MapData`] |
+//! | snapshot (paper Fig. 1b–d) | [`draw_snapshot`] | [`SnapshotData`] |
+//! | progress of a survey | [`draw_progress`] | [`ProgressData`] |
+//! | error pattern (paper Fig. 3) | [`draw_error_pattern`] | [`StudyData`] |
+//! | iterations per planner | [`draw_iteration_histogram`] | [`StudyData`] |
+//! | animation | [`write_gif`] | `[SnapshotData]` |
+//! | HTML report | [`Report::write`] | [`Report`] |
+//!
+//! ```
+//! use radloc_core::{Point, Scenario};
+//! use radloc_plot::{FigureOptions, GridField, LabelledPoint, SnapshotData, draw_snapshot};
+//!
+//! let site = Scenario::reference_site();
+//! let s1 = Point::new(12.5, 6.5);
+//! let mut snap = SnapshotData::new(site.region.clone(), 42);
+//! snap.field = Some(GridField::over_region(&site.region, 100, |p| {
+//!     500.0 + 19_000.0 / (p.dist2(s1) + 0.25)
+//! }));
+//! snap.true_sources = vec![LabelledPoint::new("S1", s1)];
+//! let stem = std::env::temp_dir().join("radloc-plot-doc-snapshot");
+//! let written = draw_snapshot(&snap, &stem, &FigureOptions::default())?;
+//! assert_eq!(written.len(), 2); // stem.png and stem.svg
+//! # Ok::<(), radloc_plot::PlotError>(())
+//! ```
 
 mod axes;
-mod chart;
 mod base64;
+mod chart;
 mod colorbar;
 mod colormap;
 mod error;

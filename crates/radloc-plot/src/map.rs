@@ -134,31 +134,34 @@ impl Figure for MapFigure<'_> {
         let side_px = d.cells.size / f.metres_per_pixel;
         let grid_edge = RGBColor(170, 170, 170);
 
-        // Cells.
+        // Cells, trimmed to the boundary.
+        let boundary = d.region.boundary();
+        let square = |c: Point, inset: f64| {
+            let h = half - inset;
+            site::clip_to_rect(boundary, (c.x - h, c.y - h, c.x + h, c.y + h))
+        };
         for (k, &c) in d.cells.centres().iter().enumerate() {
-            let a = f.pixel_of(Point::new(c.x - half, c.y + half));
-            let b = f.pixel_of(Point::new(c.x + half, c.y - half));
-            let col = self.cell_colour(d.samples[k]);
-            marks::rect(root, a, (b.0 - 1, b.1 - 1), col.filled())?;
-            marks::rect(root, a, b, marks::stroke(grid_edge, 1.0))?;
+            let poly = site::to_px(f, &square(c, 0.0));
+            if poly.len() >= 3 {
+                let col = self.cell_colour(d.samples[k]);
+                marks::polygon(
+                    root,
+                    &poly,
+                    Some(col.to_rgba()),
+                    Some((grid_edge.to_rgba(), 1.0)),
+                )?;
+            }
         }
         // Visited frames, inset so that neighbours' frames stay apart.
-        let inset = (side_px * 0.08).clamp(1.0, fonts.px(6.0)).round() as i32;
+        let inset = (side_px * 0.08).clamp(1.5, fonts.px(6.0)) * f.metres_per_pixel;
         let fw = fonts.px(3.0).max(1.0);
         for (k, &c) in d.cells.centres().iter().enumerate() {
             if d.samples[k] >= d.min_samples && d.min_samples > 0 {
-                let a = f.pixel_of(Point::new(c.x - half, c.y + half));
-                let b = f.pixel_of(Point::new(c.x + half, c.y - half));
-                let (x0, y0) = (a.0 + inset, a.1 + inset);
-                let (x1, y1) = (b.0 - inset, b.1 - inset);
-                let ring = [
-                    (x0 as f64, y0 as f64),
-                    (x1 as f64, y0 as f64),
-                    (x1 as f64, y1 as f64),
-                    (x0 as f64, y1 as f64),
-                    (x0 as f64, y0 as f64),
-                ];
-                marks::line(root, &ring, &f.clip(), VISITED.to_rgba(), fw, None, None)?;
+                let mut ring = site::to_px(f, &square(c, inset));
+                if let Some(&first) = ring.first() {
+                    ring.push(first);
+                    marks::line(root, &ring, &f.clip(), VISITED.to_rgba(), fw, None, None)?;
+                }
             }
         }
         // Counts.

@@ -61,12 +61,10 @@ pub(crate) fn clip_segment(a: Px, b: Px, r: &ClipRect) -> Option<(Px, Px)> {
             }
         }
     }
-    (t0 <= t1).then(|| {
-        (
-            (a.0 + t0 * dx, a.1 + t0 * dy),
-            (a.0 + t1 * dx, a.1 + t1 * dy),
-        )
-    })
+    (t0 <= t1).then_some((
+        (a.0 + t0 * dx, a.1 + t0 * dy),
+        (a.0 + t1 * dx, a.1 + t1 * dy),
+    ))
 }
 
 /// Splits a polyline into the runs that lie inside `r`.
@@ -270,7 +268,12 @@ pub(crate) fn rimmed_polygon<DB: DrawingBackend>(
     let k = 1.0 + rim.1 / inradius.max(0.5);
     let big: Vec<Px> = pts
         .iter()
-        .map(|p| (centre.0 + (p.0 - centre.0) * k, centre.1 + (p.1 - centre.1) * k))
+        .map(|p| {
+            (
+                centre.0 + (p.0 - centre.0) * k,
+                centre.1 + (p.1 - centre.1) * k,
+            )
+        })
         .collect();
     polygon(root, &big, Some(rim.0), None)?;
     polygon(root, pts, Some(fill), None)
@@ -285,7 +288,8 @@ pub(crate) fn incircle(t: &[Px]) -> (Px, f64) {
         (a * t[0].0 + b * t[1].0 + c * t[2].0) / p,
         (a * t[0].1 + b * t[1].1 + c * t[2].1) / p,
     );
-    let area = ((t[1].0 - t[0].0) * (t[2].1 - t[0].1) - (t[2].0 - t[0].0) * (t[1].1 - t[0].1)).abs() / 2.0;
+    let area =
+        ((t[1].0 - t[0].0) * (t[2].1 - t[0].1) - (t[2].0 - t[0].0) * (t[1].1 - t[0].1)).abs() / 2.0;
     (centre, 2.0 * area / p)
 }
 
@@ -375,7 +379,7 @@ impl MarkSizes {
         Self {
             particle: (1.5 * s).max(1.0),
             star: (12.0 * s).max(5.0),
-            estimate: (6.5 * s).max(3.0),
+            estimate: (7.5 * s).max(3.0),
             robot: (26.0 * s).max(10.0),
             line: (2.0 * s).max(1.0),
         }
@@ -396,7 +400,12 @@ pub(crate) fn point_mark<DB: DrawingBackend>(
             let (x, y) = ipt(c);
             let a = z.particle.floor() as i32;
             let b = z.particle.ceil() as i32 - 1;
-            rect(root, (x - a, y - a), (x + b.max(0), y + b.max(0)), WHITE.mix(0.85).filled())
+            rect(
+                root,
+                (x - a, y - a),
+                (x + b.max(0), y + b.max(0)),
+                WHITE.mix(0.85).filled(),
+            )
         }
         Mark::TrueSource => {
             // Hollow, so that an estimate underneath stays visible.
@@ -415,13 +424,26 @@ pub(crate) fn point_mark<DB: DrawingBackend>(
         ),
         Mark::EstimateInvalid => {
             let r = z.estimate;
-            disc(root, c, r + 1.0, None, Some((WHITE.to_rgba(), z.line + 2.0)))?;
+            disc(
+                root,
+                c,
+                r + 1.0,
+                None,
+                Some((WHITE.to_rgba(), z.line + 2.0)),
+            )?;
             disc(root, c, r + 1.0, None, Some((ESTIMATE.to_rgba(), z.line)))
         }
         Mark::Robot(h) => {
             let t = triangle_pts(c, h, z.robot);
             let (ic, ir) = incircle(&t);
-            rimmed_polygon(root, &t, ic, ir, BLACK.to_rgba(), (WHITE.to_rgba(), edge * 1.5))
+            rimmed_polygon(
+                root,
+                &t,
+                ic,
+                ir,
+                BLACK.to_rgba(),
+                (WHITE.to_rgba(), edge * 1.5),
+            )
         }
         Mark::Start(h) => {
             let t = triangle_pts(c, h, z.robot * 0.85);
@@ -501,12 +523,28 @@ pub(crate) fn swatch<DB: DrawingBackend>(
             let a = h * 0.62;
             polygon(
                 root,
-                &[(xc - 1.6 * a, yc - a), (xc + 1.6 * a, yc - a), (xc + 1.6 * a, yc + a), (xc - 1.6 * a, yc + a)],
+                &[
+                    (xc - 1.6 * a, yc - a),
+                    (xc + 1.6 * a, yc - a),
+                    (xc + 1.6 * a, yc + a),
+                    (xc - 1.6 * a, yc + a),
+                ],
                 Some(bg),
                 None,
             )?;
-            for (dx, dy) in [(-6.0, -3.0), (0.0, 2.0), (5.0, -2.0), (-2.0, 5.0), (7.0, 4.0)] {
-                point_mark(root, mark, (xc + dx * z.particle / 1.8, yc + dy * z.particle / 1.8), z)?;
+            for (dx, dy) in [
+                (-6.0, -3.0),
+                (0.0, 2.0),
+                (5.0, -2.0),
+                (-2.0, 5.0),
+                (7.0, 4.0),
+            ] {
+                point_mark(
+                    root,
+                    mark,
+                    (xc + dx * z.particle / 1.8, yc + dy * z.particle / 1.8),
+                    z,
+                )?;
             }
             Ok(())
         }

@@ -8,8 +8,8 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, VPos};
 use radloc_core::Real;
 
-use crate::error::DrawResult;
 use crate::chart::{axis_height, axis_width, mesh, y_title};
+use crate::error::DrawResult;
 use crate::font::{Fonts, text_style};
 use crate::legend::{Entry, draw_legend};
 use crate::marks::{self, BLACK as K, Mark, MarkSizes};
@@ -219,7 +219,9 @@ impl Figure for ProgressFigure<'_> {
         ))?;
 
         // Localization errors.
-        let area_b = root.clone().shrink((0, title_h + panel_a + gap), (w - right, panel_b));
+        let area_b = root
+            .clone()
+            .shrink((0, title_h + panel_a + gap), (w - right, panel_b));
         let e_max = d
             .errors
             .iter()

@@ -57,7 +57,10 @@ fn fix_svg(s: String) -> String {
         "xmlns=\"http://www.w3.org/2000/svg\" xmlns:xlink=\"http://www.w3.org/1999/xlink\"",
         1,
     )
-    .replace("href=\"data:png;base64,", "xlink:href=\"data:image/png;base64,")
+    .replace(
+        "href=\"data:png;base64,",
+        "xlink:href=\"data:image/png;base64,",
+    )
     .replace(
         &format!("font-family=\"{FONT_FAMILY}\""),
         &format!("font-family=\"{SVG_FONT_FAMILY}\""),

@@ -102,6 +102,54 @@ pub(crate) fn title<DB: DrawingBackend>(
     Ok(())
 }
 
+/// Sutherland–Hodgman: `subject` (any simple polygon, open ring) clipped to
+/// the rectangle `[x0, x1] × [y0, y1]`. For a concave subject the result may
+/// contain zero-width bridges along the rectangle's edges, which fill and
+/// outline harmlessly.
+pub(crate) fn clip_to_rect(
+    subject: &[Point],
+    (x0, y0, x1, y1): (f64, f64, f64, f64),
+) -> Vec<Point> {
+    let mut out: Vec<Point> = subject.to_vec();
+    // (inside test, intersection) for each of the four half-planes.
+    let planes: [(u8, f64); 4] = [(0, x0), (1, x1), (2, y0), (3, y1)];
+    for (side, v) in planes {
+        let inside = |p: &Point| match side {
+            0 => p.x >= v,
+            1 => p.x <= v,
+            2 => p.y >= v,
+            _ => p.y <= v,
+        };
+        let cut = |a: &Point, b: &Point| {
+            if side < 2 {
+                let t = (v - a.x) / (b.x - a.x);
+                Point::new(v, a.y + t * (b.y - a.y))
+            } else {
+                let t = (v - a.y) / (b.y - a.y);
+                Point::new(a.x + t * (b.x - a.x), v)
+            }
+        };
+        let input = std::mem::take(&mut out);
+        let n = input.len();
+        for k in 0..n {
+            let (a, b) = (&input[(k + n - 1) % n], &input[k]);
+            match (inside(a), inside(b)) {
+                (true, true) => out.push(*b),
+                (true, false) => out.push(cut(a, b)),
+                (false, true) => {
+                    out.push(cut(a, b));
+                    out.push(*b);
+                }
+                (false, false) => {}
+            }
+        }
+        if out.is_empty() {
+            break;
+        }
+    }
+    out
+}
+
 /// For each pixel row of the frame, the column ranges whose pixel centres
 /// are inside the boundary ring (even–odd rule), relative to `frame.left`.
 pub(crate) fn inside_spans(frame: &MapFrame, ring: &[Point]) -> Vec<Vec<(usize, usize)>> {
@@ -128,4 +176,31 @@ pub(crate) fn inside_spans(frame: &MapFrame, ring: &[Point]) -> Vec<Vec<(usize, 
                 .collect()
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn clipping_a_triangle_to_a_square() {
+        let tri = [
+            Point::new(0.0, 0.0),
+            Point::new(4.0, 0.0),
+            Point::new(0.0, 4.0),
+        ];
+        let c = clip_to_rect(&tri, (0.5, 0.5, 2.5, 2.5));
+        // The square's corner (2.5, 2.5) is outside (x + y > 4): a pentagon
+        // of area 4 - 0.5 = 3.5.
+        let area: f64 = (0..c.len())
+            .map(|k| {
+                let (a, b) = (c[k], c[(k + 1) % c.len()]);
+                a.x * b.y - b.x * a.y
+            })
+            .sum::<f64>()
+            / 2.0;
+        assert_eq!(c.len(), 5);
+        assert!((area.abs() - 3.5).abs() < 1e-12, "{area}");
+        assert!(clip_to_rect(&tri, (5.0, 5.0, 6.0, 6.0)).is_empty());
+    }
 }

@@ -319,15 +319,31 @@ pub(crate) fn heatmap_rgb(
                     lf[j1 * nx + i0],
                     lf[j1 * nx + i1],
                 ];
-                let lv = if q.iter().all(|x| x.is_finite()) {
-                    let top = q[0] + (q[1] - q[0]) * fx;
-                    let bot = q[2] + (q[3] - q[2]) * fx;
-                    top + (bot - top) * fy
+                // Bilinear in log space over the neighbours that have a
+                // value (renormalised), so edges of the field stay filled.
+                let wts = [
+                    (1.0 - fx) * (1.0 - fy),
+                    fx * (1.0 - fy),
+                    (1.0 - fx) * fy,
+                    fx * fy,
+                ];
+                let (mut acc, mut wsum) = (0.0, 0.0);
+                for (v, wt) in q.iter().zip(wts) {
+                    if v.is_finite() {
+                        acc += v * wt;
+                        wsum += wt;
+                    }
+                }
+                let lv = if wsum > 1e-9 {
+                    acc / wsum
+                } else if q.iter().any(|v| v.is_finite()) {
+                    // Exactly on a neighbour without value: take any other.
+                    q.iter()
+                        .copied()
+                        .find(|v| v.is_finite())
+                        .unwrap_or(f64::NAN)
                 } else {
-                    // Nearest cell where a neighbour has no value.
-                    let i = if fx < 0.5 { i0 } else { i1 };
-                    let j = if fy < 0.5 { j0 } else { j1 };
-                    lf[j * nx + i]
+                    f64::NAN
                 };
                 if lv.is_finite() {
                     let col = viridis((lv - l0) / (l1 - l0));
@@ -351,7 +367,9 @@ impl Figure for SnapshotFigure<'_> {
 
         if let (Some(field), Some(range)) = (&d.field, self.range) {
             let buf = heatmap_rgb(f, field, &d.region, range);
-            if let Some(img) = BitMapElement::with_owned_buffer((f.left, f.top), (f.width, f.height), buf) {
+            if let Some(img) =
+                BitMapElement::with_owned_buffer((f.left, f.top), (f.width, f.height), buf)
+            {
                 root.draw(&img)?;
             }
         }

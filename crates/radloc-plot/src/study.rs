@@ -9,11 +9,11 @@ use plotters::prelude::*;
 use radloc_core::Real;
 
 use crate::axes::nice_step;
+use crate::chart::{axis_height, axis_width, mesh, y_title};
 use crate::error::DrawResult;
 use crate::font::{Fonts, text};
 use crate::legend::{Entry, draw_legend};
 use crate::marks::{BLACK as K, ESTIMATE, Mark, MarkSizes};
-use crate::chart::{axis_height, axis_width, mesh, y_title};
 use crate::progress::{ErrorSeries, iteration_range, runs, upper};
 use crate::render::{Figure, write_figure};
 use crate::{FigureOptions, PlotError, series_colour};
@@ -165,7 +165,11 @@ impl Figure for ErrorPattern<'_> {
         } else {
             upper(fp_max.max(1.0))
         };
-        let fp_desc = if share { "runs with a FP (%)" } else { "false positives" };
+        let fp_desc = if share {
+            "runs with a FP (%)"
+        } else {
+            "false positives"
+        };
         let max_sources = d
             .planners
             .iter()
@@ -190,7 +194,10 @@ impl Figure for ErrorPattern<'_> {
             let xs: Vec<f64> = p.iterations.iter().map(|&i| i as f64).collect();
             // Errors.
             let mut chart = ChartBuilder::on(&cells[2 * r])
-                .caption(format!("{}: mean localization error", p.planner), cap.clone())
+                .caption(
+                    format!("{}: mean localization error", p.planner),
+                    cap.clone(),
+                )
                 .margin_top(f.px(6.0) as u32)
                 .margin_right(f.px(16.0) as u32)
                 .x_label_area_size(if last { axis_h } else { (f.tick * 1.6) as u32 })
@@ -244,7 +251,12 @@ impl Figure for ErrorPattern<'_> {
             .planners
             .iter()
             .find(|p| p.mean_errors.len() == max_sources)
-            .map(|p| p.mean_errors.iter().map(|e| e.label.clone()).collect::<Vec<_>>())
+            .map(|p| {
+                p.mean_errors
+                    .iter()
+                    .map(|e| e.label.clone())
+                    .collect::<Vec<_>>()
+            })
             .unwrap_or_default();
         for (k, l) in labels.iter().enumerate() {
             entries.push((
@@ -335,7 +347,10 @@ impl Figure for Histogram<'_> {
             (f.title * 0.9) as i32,
             f,
         )?;
-        let area = root.clone().shrink((0, title_h), (w - f.px(28.0) as i32, h - title_h - legend_h));
+        let area = root.clone().shrink(
+            (0, title_h),
+            (w - f.px(28.0) as i32, h - title_h - legend_h),
+        );
         let yc = upper(c_max.max(1.0));
         let mut chart = ChartBuilder::on(&area)
             .x_label_area_size(axis_height(f))
@@ -381,10 +396,7 @@ impl Figure for Histogram<'_> {
                 ))?;
             }
             entries.push((
-                Mark::Patch {
-                    fill: col,
-                    edge: K,
-                },
+                Mark::Patch { fill: col, edge: K },
                 match mean {
                     Some(m) => format!(
                         "{} ({} runs; dashed: mean {:.0})",

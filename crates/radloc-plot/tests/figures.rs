@@ -9,7 +9,9 @@ use radloc_core::{Point, Pose, Region, Scenario};
 use radloc_plot::*;
 
 fn out_dir(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("radloc-plot").join(name);
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join("radloc-plot")
+        .join(name);
     std::fs::create_dir_all(&d).expect("temp dir");
     d
 }
@@ -29,8 +31,14 @@ fn truth(s: &Scenario) -> Vec<LabelledPoint> {
 /// SVG that is well-formed XML with an `<svg>` root of the same size.
 fn check_outputs(paths: &[PathBuf], w: u32, h: u32) -> image::RgbImage {
     assert_eq!(paths.len(), 2, "{paths:?}");
-    let png = paths.iter().find(|p| p.extension().unwrap() == "png").unwrap();
-    let svg = paths.iter().find(|p| p.extension().unwrap() == "svg").unwrap();
+    let png = paths
+        .iter()
+        .find(|p| p.extension().unwrap() == "png")
+        .unwrap();
+    let svg = paths
+        .iter()
+        .find(|p| p.extension().unwrap() == "svg")
+        .unwrap();
     let img = image::open(png).expect("PNG decodes").to_rgb8();
     assert_eq!(img.dimensions(), (w, h));
     let text = std::fs::read_to_string(svg).expect("SVG is UTF-8");
@@ -85,7 +93,11 @@ fn map_rejects_mismatched_counts() {
     let s = site();
     let mut m = map_data(&s);
     m.samples.pop();
-    let e = draw_map(&m, &out_dir("map_bad").join("map"), &FigureOptions::default());
+    let e = draw_map(
+        &m,
+        &out_dir("map_bad").join("map"),
+        &FigureOptions::default(),
+    );
     assert!(matches!(e, Err(PlotError::Data(_))), "{e:?}");
 }
 
@@ -104,7 +116,11 @@ fn full_snapshot(s: &Scenario, it: usize) -> SnapshotData {
             Point::new(12.5 + r * a.cos(), 6.5 + r * a.sin())
         })
         .collect();
-    d.trajectory = vec![Point::new(2.0, 4.0), Point::new(8.0, 5.0), Point::new(11.0, 8.0)];
+    d.trajectory = vec![
+        Point::new(2.0, 4.0),
+        Point::new(8.0, 5.0),
+        Point::new(11.0, 8.0),
+    ];
     d.pose = Some(Pose::new(11.0, 8.0, 1.0));
     d.estimates = vec![
         Estimate {
@@ -136,7 +152,11 @@ fn snapshot_writes_png_and_svg() {
 fn heatmap_maximum_is_where_the_field_peaks() {
     let s = site();
     let opts = FigureOptions::default();
-    for peak in [Point::new(9.0, 4.0), Point::new(19.0, 9.5), Point::new(5.0, 11.0)] {
+    for peak in [
+        Point::new(9.0, 4.0),
+        Point::new(19.0, 9.5),
+        Point::new(5.0, 11.0),
+    ] {
         let mut d = SnapshotData::new(s.region.clone(), 1);
         d.field = Some(peak_field(&s.region, peak));
         let paths = draw_snapshot(&d, &out_dir("peak").join("peak"), &opts).unwrap();
@@ -161,7 +181,10 @@ fn heatmap_maximum_is_where_the_field_peaks() {
             "brightest pixel at {at:?}, field peak at {peak:?}"
         );
         // The mapping is exact, so in fact it is within a couple of pixels.
-        assert!(at.dist(peak) < 3.0 * frame.metres_per_pixel + 0.1, "{at:?} vs {peak:?}");
+        assert!(
+            at.dist(peak) < 3.0 * frame.metres_per_pixel + 0.1,
+            "{at:?} vs {peak:?}"
+        );
     }
 }
 
@@ -172,7 +195,11 @@ fn snapshot_rejects_bad_fields() {
     let mut f = peak_field(&s.region, Point::new(9.0, 4.0));
     f.values.pop();
     d.field = Some(f);
-    let e = draw_snapshot(&d, &out_dir("snap_bad").join("s"), &FigureOptions::default());
+    let e = draw_snapshot(
+        &d,
+        &out_dir("snap_bad").join("s"),
+        &FigureOptions::default(),
+    );
     assert!(matches!(e, Err(PlotError::Data(_))), "{e:?}");
 }
 
@@ -180,21 +207,33 @@ fn progress() -> ProgressData {
     let n = 150;
     let iterations: Vec<usize> = (1..=n).collect();
     ProgressData {
-        expected_sources: iterations.iter().map(|&i| (i as f64 / 40.0).min(3.2)).collect(),
+        expected_sources: iterations
+            .iter()
+            .map(|&i| (i as f64 / 40.0).min(3.2))
+            .collect(),
         true_source_count: Some(3),
         errors: (0..3)
             .map(|k| ErrorSeries {
                 label: format!("S{}", k + 1),
                 values: iterations
                     .iter()
-                    .map(|&i| (i > 20 + 30 * k && i % 37 != 0).then(|| 3.0 / (1.0 + i as f64 / 20.0)))
+                    .map(|&i| {
+                        (i > 20 + 30 * k && i % 37 != 0).then(|| 3.0 / (1.0 + i as f64 / 20.0))
+                    })
                     .collect(),
             })
             .collect(),
         error_threshold: Some(1.5),
         modes: iterations
             .iter()
-            .map(|&i| if (40..60).contains(&i) { "global" } else { "local" }.to_string())
+            .map(|&i| {
+                if (40..60).contains(&i) {
+                    "global"
+                } else {
+                    "local"
+                }
+                .to_string()
+            })
             .collect(),
         iterations,
         title: None,
@@ -254,11 +293,23 @@ fn study() -> StudyData {
 fn study_figures_write_png_and_svg() {
     let opts = FigureOptions::default();
     let dir = out_dir("study");
-    check_outputs(&draw_error_pattern(&study(), &dir.join("e"), &opts).unwrap(), 1000, 800);
-    check_outputs(&draw_iteration_histogram(&study(), &dir.join("h"), &opts).unwrap(), 1000, 800);
+    check_outputs(
+        &draw_error_pattern(&study(), &dir.join("e"), &opts).unwrap(),
+        1000,
+        800,
+    );
+    check_outputs(
+        &draw_iteration_histogram(&study(), &dir.join("h"), &opts).unwrap(),
+        1000,
+        800,
+    );
     let mut counts = study();
     counts.false_positive_measure = FalsePositiveMeasure::Count;
-    check_outputs(&draw_error_pattern(&counts, &dir.join("c"), &opts).unwrap(), 1000, 800);
+    check_outputs(
+        &draw_error_pattern(&counts, &dir.join("c"), &opts).unwrap(),
+        1000,
+        800,
+    );
 }
 
 #[test]
@@ -303,7 +354,12 @@ fn gif_has_every_frame_at_its_size() {
 #[test]
 fn report_contains_what_it_was_given() {
     let dir = out_dir("report");
-    let fig = draw_map(&map_data(&site()), &dir.join("map"), &FigureOptions::default()).unwrap();
+    let fig = draw_map(
+        &map_data(&site()),
+        &dir.join("map"),
+        &FigureOptions::default(),
+    )
+    .unwrap();
     let report = Report::new("Survey <7>")
         .with_intro("Synthetic data.")
         .with_summary(

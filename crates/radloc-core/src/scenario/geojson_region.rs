@@ -85,8 +85,9 @@ pub fn parse(text: &str) -> Result<Rings, String> {
             }
         }
     }
-    let project: Box<dyn Fn(&[f64]) -> Point> = if metric {
-        Box::new(|p: &[f64]| Point::new(p[0], p[1]))
+    // Local tangent-plane projection about the first vertex (or identity).
+    let frame = if metric {
+        None
     } else {
         let lon0 = rings[0][0][0];
         let lat0 = rings[0][0][1];
@@ -101,12 +102,14 @@ pub fn parse(text: &str) -> Result<Rings, String> {
         // Prime-vertical and meridional radii of curvature at lat0.
         let n = WGS84_A / w;
         let m = WGS84_A * (1.0 - WGS84_E2) / (w * w * w);
-        Box::new(move |p: &[f64]| {
-            Point::new(
-                (p[0] - lon0).to_radians() * n * phi.cos(),
-                (p[1] - lat0).to_radians() * m,
-            )
-        })
+        Some((lon0, lat0, n * phi.cos(), m))
+    };
+    let project = |p: &[f64]| match frame {
+        None => Point::new(p[0], p[1]),
+        Some((lon0, lat0, kx, ky)) => Point::new(
+            (p[0] - lon0).to_radians() * kx,
+            (p[1] - lat0).to_radians() * ky,
+        ),
     };
     let boundary = rings[0].iter().map(|p| project(p)).collect();
     let obstacles = rings[1..]
