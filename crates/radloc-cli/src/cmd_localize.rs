@@ -1,7 +1,8 @@
 //! `radloc localize`: the particle filter over recorded measurements.
 
 use crate::common::{RunArgs, ScenarioArgs};
-use crate::output::{print_summary, summary_of, write_files};
+use crate::figures::draw_survey;
+use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::Result;
 use radloc_sim::csv_io::read_measurements;
 use radloc_sim::survey::{NoObserver, PlannerKind, RunSeed, replay};
@@ -17,6 +18,8 @@ pub struct Args {
     pub scenario: ScenarioArgs,
     #[command(flatten)]
     pub run: RunArgs,
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
@@ -24,11 +27,19 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let ms = read_measurements(&a.measurements)?;
     let out = a.run.out_dir()?;
     let seed = RunSeed { seed: a.run.seed, run: 0 };
-    let run = replay(&scenario, &ms, seed, PlannerKind::Systematic, false, &mut NoObserver)?;
+    let mut obs = a.figures.observer(&scenario, out.is_some(), false)?;
+    let observer: &mut dyn radloc_sim::survey::SurveyObserver = match obs.as_mut() {
+        Some(o) => o,
+        None => &mut NoObserver,
+    };
+    let run = replay(&scenario, &ms, seed, PlannerKind::Systematic, false, observer)?;
     let mut s = summary_of(&run, &scenario);
     s.planner = "localize".into();
     if let Some(dir) = &out {
         write_files(dir, &s, &run, false)?;
+        if let Some(o) = &obs {
+            draw_survey(dir, &scenario, &run, &s, o, !scenario.sources.is_empty())?;
+        }
     }
     if a.run.json {
         println!("{}", serde_json::to_string_pretty(&s)?);

@@ -77,7 +77,11 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 report.lines,
                 report.checked,
                 server.session().iterations(),
-                if report.torn_tail { "; a torn last line was dropped" } else { "" }
+                if report.torn_tail {
+                    "; a torn last line was dropped"
+                } else {
+                    ""
+                }
             );
             server
         }
@@ -87,7 +91,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
     match &a.listen {
         Some(addr) => {
             let addr = listen_addr(addr)?;
-            let listener = TcpListener::bind(addr).with_context(|| format!("cannot listen on {addr}"))?;
+            let listener =
+                TcpListener::bind(addr).with_context(|| format!("cannot listen on {addr}"))?;
             let local = listener.local_addr()?;
             if !local.ip().is_loopback() {
                 eprintln!(

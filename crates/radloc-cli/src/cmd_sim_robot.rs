@@ -40,19 +40,27 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     if !(a.retry.is_finite() && a.retry >= 0.0) {
-        bail!("--retry {}: expected a non-negative number of seconds", a.retry);
+        bail!(
+            "--retry {}: expected a non-negative number of seconds",
+            a.retry
+        );
     }
     let out = a.run.out_dir()?;
     let addr = listen_addr(&a.connect)?.to_string();
     let opts = ActiveOptions {
-        seed: RunSeed { seed: a.run.seed, run: 0 },
+        seed: RunSeed {
+            seed: a.run.seed,
+            run: 0,
+        },
         no_sources: false,
         start_vertex: a.start,
     };
     let mut robot = SimRobot::new(&scenario, &opts);
     let mut link = TcpLink::connect(&addr, Duration::from_secs_f64(a.retry))
         .with_context(|| format!("cannot connect to {addr}"))?;
-    let mut summary = robot.run(&mut link).with_context(|| format!("the session with {addr} failed"))?;
+    let mut summary = robot
+        .run(&mut link)
+        .with_context(|| format!("the session with {addr} failed"))?;
     summary.start_vertex = robot.start_vertex();
     summary.safety_violations = summary.safety_violations.max(robot.safety_violations());
     let mut rt = Latencies::default();

@@ -137,6 +137,7 @@ fn finish(
     }
     if let Some(dir) = out {
         write_outputs(dir, &report, &table)?;
+        crate::figures::draw_study(dir, records, &table)?;
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&report)?);

@@ -1,7 +1,8 @@
 //! `radloc survey`: simulate one survey and localize the sources.
 
 use crate::common::{RunArgs, ScenarioArgs};
-use crate::output::{print_summary, summary_of, write_files};
+use crate::figures::draw_survey;
+use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::{Result, bail};
 use radloc_planner::active::ActivePlanner;
 use radloc_sim::survey::{ActiveOptions, NoObserver, PlannerKind, RunSeed, run_active, run_systematic};
@@ -22,6 +23,8 @@ pub struct Args {
     /// The paper's no-source case: readings are Gaussian noise N(500, 70²).
     #[arg(long)]
     pub no_sources: bool,
+    #[command(flatten)]
+    pub figures: FigureArgs,
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
@@ -35,6 +38,11 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     let out = a.run.out_dir()?;
     let seed = RunSeed { seed: a.run.seed, run: 0 };
+    let mut obs = a.figures.observer(&scenario, out.is_some(), a.no_sources)?;
+    let observer: &mut dyn radloc_sim::survey::SurveyObserver = match obs.as_mut() {
+        Some(o) => o,
+        None => &mut NoObserver,
+    };
     let run = match kind {
         PlannerKind::Active => {
             let opts = ActiveOptions {
@@ -43,7 +51,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 start_vertex: a.start,
             };
             let planner = Box::new(ActivePlanner::new());
-            run_active(&scenario, &opts, planner, &mut NoObserver)?
+            run_active(&scenario, &opts, planner, observer)?
         }
         PlannerKind::Systematic | PlannerKind::SystematicReversed => run_systematic(
             &scenario,
@@ -51,12 +59,16 @@ pub fn run(a: Args) -> Result<ExitCode> {
             seed,
             kind == PlannerKind::SystematicReversed,
             a.no_sources,
-            &mut NoObserver,
+            observer,
         )?,
     };
     let s = summary_of(&run, &scenario);
+    let mut drawn = None;
     if let Some(dir) = &out {
         write_files(dir, &s, &run, true)?;
+        if let Some(o) = &obs {
+            drawn = Some(draw_survey(dir, &scenario, &run, &s, o, !a.no_sources)?);
+        }
     }
     if a.run.json {
         println!("{}", serde_json::to_string_pretty(&s)?);
@@ -64,6 +76,9 @@ pub fn run(a: Args) -> Result<ExitCode> {
         print_summary(&s);
         if let Some(dir) = &out {
             println!("files      {}", dir.display());
+        }
+        if let Some((files, t)) = &drawn {
+            println!("figures    {} files, drawn in {:.2} s", files.len(), t);
         }
     }
     Ok(ExitCode::SUCCESS)

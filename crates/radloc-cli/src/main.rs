@@ -8,6 +8,7 @@ mod cmd_sim_robot;
 mod cmd_study;
 mod cmd_survey;
 mod common;
+mod figures;
 mod output;
 
 use clap::{Parser, Subcommand};

@@ -1,5 +1,6 @@
 //! Human and machine output of one survey, and the files of `--out`.
 
+use crate::figures::{FigureObserver, SnapshotSpec};
 use anyhow::{Context, Result};
 use radloc_core::Scenario;
 use radloc_sim::csv_io::write_measurements;
@@ -88,5 +89,35 @@ pub fn print_summary(s: &Summary) {
     }
     if s.safety_violations > 0 {
         println!("WARNING    {} steps left the free region", s.safety_violations);
+    }
+}
+
+/// Figure options of `survey` and `localize`.
+#[derive(clap::Args, Debug, Clone)]
+pub struct FigureArgs {
+    /// Iterations to draw as snapshots (with --out), e.g. `25,56,final`.
+    #[arg(long, value_name = "LIST", default_value = "25,56,100,200,final")]
+    pub snapshots: String,
+    /// Also write survey.gif, the snapshot view every few iterations.
+    #[arg(long)]
+    pub animate: bool,
+    /// Iterations between GIF frames.
+    #[arg(long, value_name = "N", default_value_t = 5)]
+    pub animate_every: usize,
+    /// Write no figures (summary.json and measurements.csv only).
+    #[arg(long)]
+    pub no_figures: bool,
+}
+
+impl FigureArgs {
+    /// The figure observer, when figures are to be drawn.
+    pub fn observer(&self, scenario: &Scenario, has_out: bool, no_sources: bool) -> Result<Option<FigureObserver>> {
+        let spec = SnapshotSpec::parse(&self.snapshots)?;
+        if self.animate_every == 0 {
+            anyhow::bail!("--animate-every must be at least 1");
+        }
+        Ok((has_out && !self.no_figures).then(|| {
+            FigureObserver::new(scenario, spec, self.animate.then_some(self.animate_every), no_sources)
+        }))
     }
 }

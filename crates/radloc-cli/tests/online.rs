@@ -18,7 +18,8 @@ struct TempDir(PathBuf);
 
 impl TempDir {
     fn new(tag: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("radloc-cli-online-{tag}-{}", std::process::id()));
+        let d =
+            std::env::temp_dir().join(format!("radloc-cli-online-{tag}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&d);
         std::fs::create_dir_all(&d).unwrap();
         Self(d)
@@ -90,9 +91,18 @@ impl OnlineServer {
     fn wait(mut self) -> String {
         let mut out = String::new();
         use std::io::Read;
-        self.child.stdout.take().unwrap().read_to_string(&mut out).unwrap();
+        self.child
+            .stdout
+            .take()
+            .unwrap()
+            .read_to_string(&mut out)
+            .unwrap();
         let status = self.child.wait().unwrap();
-        assert!(status.success(), "{status:?}: {:?}", self.stderr.try_iter().collect::<Vec<_>>());
+        assert!(
+            status.success(),
+            "{status:?}: {:?}",
+            self.stderr.try_iter().collect::<Vec<_>>()
+        );
         out
     }
 }
@@ -105,7 +115,11 @@ impl Drop for OnlineServer {
 }
 
 fn radloc(args: &[&str], cwd: &Path) -> std::process::Output {
-    let out = Command::new(RADLOC).args(args).current_dir(cwd).output().unwrap();
+    let out = Command::new(RADLOC)
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .unwrap();
     assert!(
         out.status.success(),
         "radloc {args:?}: {}",
@@ -128,11 +142,31 @@ fn sim_robot_through_online_over_tcp_equals_survey() {
     let dir = TempDir::new("e2e");
     let server = OnlineServer::start(&["--seed", "9"], &dir.0);
     let robot = radloc(
-        &[&["sim-robot", "--connect", &server.addr, "--seed", "9", "--json", "--out", "robot"], &SET[..]].concat(),
+        &[
+            &[
+                "sim-robot",
+                "--connect",
+                &server.addr,
+                "--seed",
+                "9",
+                "--json",
+                "--out",
+                "robot",
+            ],
+            &SET[..],
+        ]
+        .concat(),
         &dir.0,
     );
     server.wait();
-    let survey = radloc(&[&["survey", "--seed", "9", "--json", "--out", "survey"], &SET[..]].concat(), &dir.0);
+    let survey = radloc(
+        &[
+            &["survey", "--seed", "9", "--json", "--out", "survey"],
+            &SET[..],
+        ]
+        .concat(),
+        &dir.0,
+    );
     assert_eq!(summary_json(&robot.stdout), summary_json(&survey.stdout));
     // The trajectory and readings, byte for byte.
     let a = std::fs::read(dir.join("robot/measurements.csv")).unwrap();
@@ -145,7 +179,10 @@ fn sim_robot_through_online_over_tcp_equals_survey() {
 fn a_killed_server_resumed_from_its_record_ends_like_an_uninterrupted_one() {
     let dir = TempDir::new("kill");
     let seed = 12;
-    let want = radloc(&[&["survey", "--seed", "12", "--json"], &SET[..]].concat(), &dir.0);
+    let want = radloc(
+        &[&["survey", "--seed", "12", "--json"], &SET[..]].concat(),
+        &dir.0,
+    );
     let scenario = radloc_core::Scenario::load(None, &[SET[1].to_string()]).unwrap();
     let opts = ActiveOptions {
         seed: RunSeed { seed, run: 0 },
@@ -160,7 +197,10 @@ fn a_killed_server_resumed_from_its_record_ends_like_an_uninterrupted_one() {
     }
     // Terminate the process (SIGKILL: no chance to clean up).
     drop(first);
-    let second = OnlineServer::start(&["--seed", "12", "--resume", "session.jsonl", "--json"], &dir.0);
+    let second = OnlineServer::start(
+        &["--seed", "12", "--resume", "session.jsonl", "--json"],
+        &dir.0,
+    );
     link.redirect(&second.addr);
     let summary = robot.run(&mut link).unwrap();
     let printed = second.wait();
@@ -169,11 +209,16 @@ fn a_killed_server_resumed_from_its_record_ends_like_an_uninterrupted_one() {
     got.as_object_mut().unwrap().remove("wall_time_s");
     let mut want = summary_json(&want.stdout);
     // The server does not know where the robot started.
-    want.as_object_mut().unwrap().insert("start_vertex".into(), serde_json::Value::Null);
+    want.as_object_mut()
+        .unwrap()
+        .insert("start_vertex".into(), serde_json::Value::Null);
     assert_eq!(got, want);
     assert_eq!(summary_json(printed.as_bytes()), got);
     let rec = std::fs::read_to_string(dir.join("session.jsonl")).unwrap();
-    assert!(rec.contains("{\"event\":\"resumed after 70 lines, 70 measurements used\"}"), "{rec:.300}");
+    assert!(
+        rec.contains("{\"event\":\"resumed after 70 lines, 70 measurements used\"}"),
+        "{rec:.300}"
+    );
 }
 
 #[test]
@@ -211,12 +256,26 @@ fn stdin_mode_answers_every_line_and_ends_with_a_summary() {
         .map(|l| {
             let v: serde_json::Value = serde_json::from_str(l).unwrap();
             let k = v["type"].as_str().unwrap().to_string();
-            if v.get("warning").is_some() { format!("{k}+warning") } else { k }
+            if v.get("warning").is_some() {
+                format!("{k}+warning")
+            } else {
+                k
+            }
         })
         .collect();
     assert_eq!(
         kinds,
-        ["command", "error", "error", "error", "error", "command+warning", "command", "estimate", "summary"]
+        [
+            "command",
+            "error",
+            "error",
+            "error",
+            "error",
+            "command+warning",
+            "command",
+            "estimate",
+            "summary"
+        ]
     );
     let last: serde_json::Value = serde_json::from_str(text.lines().last().unwrap()).unwrap();
     assert_eq!(last["iterations"], 2);
@@ -229,7 +288,10 @@ fn stdin_mode_answers_every_line_and_ends_with_a_summary() {
         .unwrap();
     assert_eq!(again.status.code(), Some(2));
     let err = String::from_utf8(again.stderr).unwrap();
-    assert!(err.contains("--resume") && err.lines().count() == 1, "{err}");
+    assert!(
+        err.contains("--resume") && err.lines().count() == 1,
+        "{err}"
+    );
     // Resuming with another seed is refused.
     let other = Command::new(RADLOC)
         .args(["online", "--resume", "r.jsonl", "--seed", "2"])

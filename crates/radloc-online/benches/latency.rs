@@ -72,7 +72,10 @@ fn main() {
             round_trip.push(d);
         }
     }
-    for (what, l) in [("line received -> reply written (server)", &server_side), ("round trip (robot)", &round_trip)] {
+    for (what, l) in [
+        ("line received -> reply written (server)", &server_side),
+        ("round trip (robot)", &round_trip),
+    ] {
         let s = l.summary().unwrap();
         println!(
             "{what}: {} lines, median {:.3} ms, p90 {:.3} ms, p99 {:.3} ms, max {:.3} ms",

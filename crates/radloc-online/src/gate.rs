@@ -68,7 +68,11 @@ impl Gate {
             }
         }
         if !region.is_free(z.position()) {
-            let what = if region.in_boundary(z.position()) { "inside an obstacle" } else { "outside the region" };
+            let what = if region.in_boundary(z.position()) {
+                "inside an obstacle"
+            } else {
+                "outside the region"
+            };
             return Ok(Verdict::Outside(format!(
                 "pose ({}, {}) is {what}: measurement not used; the command leads back inside",
                 z.x, z.y
@@ -89,13 +93,29 @@ mod tests {
     use radloc_core::math::Point;
 
     fn square() -> Region {
-        let b = [Point::new(0.0, 0.0), Point::new(10.0, 0.0), Point::new(10.0, 10.0), Point::new(0.0, 10.0)];
-        let o = vec![vec![Point::new(4.0, 4.0), Point::new(6.0, 4.0), Point::new(6.0, 6.0), Point::new(4.0, 6.0)]];
+        let b = [
+            Point::new(0.0, 0.0),
+            Point::new(10.0, 0.0),
+            Point::new(10.0, 10.0),
+            Point::new(0.0, 10.0),
+        ];
+        let o = vec![vec![
+            Point::new(4.0, 4.0),
+            Point::new(6.0, 4.0),
+            Point::new(6.0, 6.0),
+            Point::new(4.0, 6.0),
+        ]];
         Region::new(&b, &o).unwrap()
     }
 
     fn z(t: f64, x: f64, cps: f64) -> Measurement {
-        Measurement { t, x, y: 1.0, heading: Some(0.0), cps }
+        Measurement {
+            t,
+            x,
+            y: 1.0,
+            heading: Some(0.0),
+            cps,
+        }
     }
 
     #[test]
@@ -104,13 +124,35 @@ mod tests {
         let mut g = Gate::new();
         assert_eq!(g.check(&r, &z(0.0, 1.0, 0.0)), Ok(Verdict::Accept));
         g.accept(&z(0.0, 1.0, 0.0));
-        assert!(g.check(&r, &z(1.0, 1.0, -1.0)).unwrap_err().0.contains("negative"));
-        assert!(g.check(&r, &z(-1.0, 1.0, 5.0)).unwrap_err().0.contains("backwards"));
+        assert!(
+            g.check(&r, &z(1.0, 1.0, -1.0))
+                .unwrap_err()
+                .0
+                .contains("negative")
+        );
+        assert!(
+            g.check(&r, &z(-1.0, 1.0, 5.0))
+                .unwrap_err()
+                .0
+                .contains("backwards")
+        );
         assert_eq!(g.check(&r, &z(0.0, 1.0, 0.0)), Ok(Verdict::Repeat));
-        assert!(g.check(&r, &z(0.0, 1.0, 3.0)).unwrap_err().0.contains("times must increase"));
-        assert!(matches!(g.check(&r, &z(1.0, 11.0, 3.0)), Ok(Verdict::Outside(w)) if w.contains("outside the region")));
-        let inside_obstacle = Measurement { y: 5.0, ..z(1.0, 5.0, 3.0) };
-        assert!(matches!(g.check(&r, &inside_obstacle), Ok(Verdict::Outside(w)) if w.contains("inside an obstacle")));
+        assert!(
+            g.check(&r, &z(0.0, 1.0, 3.0))
+                .unwrap_err()
+                .0
+                .contains("times must increase")
+        );
+        assert!(
+            matches!(g.check(&r, &z(1.0, 11.0, 3.0)), Ok(Verdict::Outside(w)) if w.contains("outside the region"))
+        );
+        let inside_obstacle = Measurement {
+            y: 5.0,
+            ..z(1.0, 5.0, 3.0)
+        };
+        assert!(
+            matches!(g.check(&r, &inside_obstacle), Ok(Verdict::Outside(w)) if w.contains("inside an obstacle"))
+        );
         assert_eq!(g.check(&r, &z(1.0, 2.0, 3.0)), Ok(Verdict::Accept));
     }
 }

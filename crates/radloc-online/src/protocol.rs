@@ -76,7 +76,9 @@ fn number(obj: &serde_json::Map<String, Value>, name: &str) -> Result<Real, Prot
         ))),
         Some(Value::Number(n)) => match n.as_f64() {
             Some(v) if v.is_finite() => Ok(v),
-            _ => Err(ProtocolError::new(format!("`{name}` must be a finite number, got {n}"))),
+            _ => Err(ProtocolError::new(format!(
+                "`{name}` must be a finite number, got {n}"
+            ))),
         },
         Some(v) => Err(ProtocolError::new(format!(
             "`{name}` must be a finite number, got {}",
@@ -156,7 +158,10 @@ pub fn parse_request(line: &str) -> Result<Request, ProtocolError> {
 /// [`MEASUREMENT_FIELDS`]); numbers round-trip exactly. `z.heading` must be
 /// set.
 pub fn measurement_line(z: &Measurement) -> String {
-    debug_assert!(z.heading.is_some(), "an online measurement carries its heading");
+    debug_assert!(
+        z.heading.is_some(),
+        "an online measurement carries its heading"
+    );
     serde_json::to_string(z).expect("a measurement serialises")
 }
 
@@ -248,12 +253,26 @@ mod tests {
 
     #[test]
     fn measurements_and_queries() {
-        let z = match parse_request(r#"{"type":"measurement","t":1,"x":2.5,"y":-3,"heading":0.25,"cps":0}"#) {
+        let z = match parse_request(
+            r#"{"type":"measurement","t":1,"x":2.5,"y":-3,"heading":0.25,"cps":0}"#,
+        ) {
             Ok(Request::Measurement(z)) => z,
             r => panic!("{r:?}"),
         };
-        assert_eq!(z, Measurement { t: 1.0, x: 2.5, y: -3.0, heading: Some(0.25), cps: 0.0 });
-        assert_eq!(parse_request(r#"{"type":"estimate"}"#), Ok(Request::Estimate));
+        assert_eq!(
+            z,
+            Measurement {
+                t: 1.0,
+                x: 2.5,
+                y: -3.0,
+                heading: Some(0.25),
+                cps: 0.0
+            }
+        );
+        assert_eq!(
+            parse_request(r#"{"type":"estimate"}"#),
+            Ok(Request::Estimate)
+        );
         assert_eq!(parse_request(" {\"type\":\"stop\"} "), Ok(Request::Stop));
     }
 
@@ -264,9 +283,18 @@ mod tests {
         assert!(err(r#"{"t":1,"x":0,"y":0,"heading":0,"cps":NaN}"#).contains("NaN and Infinity"));
         assert!(err("[1,2]").contains("expected a JSON object, got an array"));
         assert!(err(r#"{"t":1,"x":0,"y":0,"cps":1}"#).contains("missing field `heading`"));
-        assert!(err(r#"{"t":1,"x":0,"y":0,"heading":0,"cps":null}"#).contains("`cps` must be a finite number, got null"));
-        assert!(err(r#"{"t":1,"x":"0","y":0,"heading":0,"cps":1}"#).contains("`x` must be a finite number, got a string"));
-        assert!(err(r#"{"t":1,"x":0,"y":0,"heading":0,"cps":1,"cpm":2}"#).contains("unknown field `cpm`"));
+        assert!(
+            err(r#"{"t":1,"x":0,"y":0,"heading":0,"cps":null}"#)
+                .contains("`cps` must be a finite number, got null")
+        );
+        assert!(
+            err(r#"{"t":1,"x":"0","y":0,"heading":0,"cps":1}"#)
+                .contains("`x` must be a finite number, got a string")
+        );
+        assert!(
+            err(r#"{"t":1,"x":0,"y":0,"heading":0,"cps":1,"cpm":2}"#)
+                .contains("unknown field `cpm`")
+        );
         assert!(err(r#"{"type":"pause"}"#).contains("unknown request type \"pause\""));
         assert!(err(r#"{"type":3}"#).contains("`type` must be a string"));
         assert!(err(r#"{"type":"stop","now":true}"#).contains("unknown field `now`"));
@@ -283,7 +311,10 @@ mod tests {
             heading: Some(-std::f64::consts::PI),
             cps: 612.000000000001,
         };
-        assert_eq!(parse_request(&measurement_line(&z)), Ok(Request::Measurement(z)));
+        assert_eq!(
+            parse_request(&measurement_line(&z)),
+            Ok(Request::Measurement(z))
+        );
     }
 
     #[test]
@@ -293,7 +324,10 @@ mod tests {
         let c = CommandReply {
             t: 2.0,
             iteration: 3,
-            command: Command { v: 0.5, omega: -0.39 },
+            command: Command {
+                v: 0.5,
+                omega: -0.39,
+            },
             planner: Mode::Local,
             turn_in_place: false,
             done: false,

@@ -55,7 +55,11 @@ pub enum RecordError {
         source: std::io::Error,
     },
     #[error("{file}:{line}: {message}")]
-    Line { file: String, line: usize, message: String },
+    Line {
+        file: String,
+        line: usize,
+        message: String,
+    },
     #[error("{file}: {message}")]
     File { file: String, message: String },
     #[error(transparent)]
@@ -139,7 +143,9 @@ impl Recorder {
         if std::fs::metadata(path).is_ok_and(|m| m.len() > 0) {
             return Err(RecordError::File {
                 file: path.display().to_string(),
-                message: "exists and is not empty: continue it with --resume, or choose another file".into(),
+                message:
+                    "exists and is not empty: continue it with --resume, or choose another file"
+                        .into(),
             });
         }
         let file = OpenOptions::new()
@@ -161,7 +167,10 @@ impl Recorder {
     /// Continues the record at `path`, cutting it to its first
     /// `complete_bytes` bytes (dropping a torn last line).
     pub fn append(path: &Path, complete_bytes: u64, sync: bool) -> Result<Self, RecordError> {
-        let mut file = OpenOptions::new().write(true).open(path).map_err(io_err(path))?;
+        let mut file = OpenOptions::new()
+            .write(true)
+            .open(path)
+            .map_err(io_err(path))?;
         file.set_len(complete_bytes).map_err(io_err(path))?;
         file.seek(SeekFrom::End(0)).map_err(io_err(path))?;
         Ok(Self {
@@ -178,7 +187,13 @@ impl Recorder {
 
     fn put_line(&mut self) -> Result<(), RecordError> {
         self.buf.push(b'\n');
-        let r = self.file.write_all(&self.buf).and_then(|_| if self.sync { self.file.sync_data() } else { Ok(()) });
+        let r = self.file.write_all(&self.buf).and_then(|_| {
+            if self.sync {
+                self.file.sync_data()
+            } else {
+                Ok(())
+            }
+        });
         self.buf.clear();
         r.map_err(io_err(&self.path))
     }
@@ -217,7 +232,11 @@ pub struct Record {
 pub fn read_record(path: &Path) -> Result<Record, RecordError> {
     let file = path.display().to_string();
     let bytes = std::fs::read(path).map_err(io_err(path))?;
-    let complete = bytes.iter().rposition(|&b| b == b'\n').map(|i| i + 1).unwrap_or(0);
+    let complete = bytes
+        .iter()
+        .rposition(|&b| b == b'\n')
+        .map(|i| i + 1)
+        .unwrap_or(0);
     let torn_tail = complete < bytes.len();
     let text = std::str::from_utf8(&bytes[..complete]).map_err(|e| RecordError::File {
         file: file.clone(),
@@ -300,7 +319,10 @@ pub fn replay(session: &mut Session, record: &Record) -> Result<ReplayReport, Re
     if h.seed != mine.seed {
         return Err(RecordError::File {
             file,
-            message: format!("recorded with --seed {}, not {}: pass --seed {}", h.seed, mine.seed, h.seed),
+            message: format!(
+                "recorded with --seed {}, not {}: pass --seed {}",
+                h.seed, mine.seed, h.seed
+            ),
         });
     }
     if h.digest != mine.digest {
@@ -326,7 +348,9 @@ pub fn replay(session: &mut Session, record: &Record) -> Result<ReplayReport, Re
         report.lines += 1;
         match es.get(k + 1) {
             Some((_, Entry::Out(v))) => {
-                if r.handled == Handled::Stop || v.get("type").and_then(Value::as_str) == Some("summary") {
+                if r.handled == Handled::Stop
+                    || v.get("type").and_then(Value::as_str) == Some("summary")
+                {
                     continue;
                 }
                 let now: Value = serde_json::from_str(&r.line).expect("a reply is JSON");
@@ -352,7 +376,10 @@ pub fn replay(session: &mut Session, record: &Record) -> Result<ReplayReport, Re
 /// are measurements and pass the same [`Gate`] the session applied (with
 /// the scenario's `region`). With the same scenario and seed, `radloc
 /// localize` over them ends with the session's estimate.
-pub fn read_record_measurements(path: &Path, region: &Region) -> Result<Vec<Measurement>, RecordError> {
+pub fn read_record_measurements(
+    path: &Path,
+    region: &Region,
+) -> Result<Vec<Measurement>, RecordError> {
     let rec = read_record(path)?;
     let mut gate = Gate::new();
     let mut out = Vec::new();
@@ -386,7 +413,10 @@ pub fn is_record(path: &Path) -> Result<bool, RecordError> {
 
 /// Measurements from a CSV (interface.md) or a record, told apart by
 /// content ([`is_record`]): what `radloc localize --measurements` reads.
-pub fn read_measurements_any(path: &Path, region: &Region) -> Result<Vec<Measurement>, RecordError> {
+pub fn read_measurements_any(
+    path: &Path,
+    region: &Region,
+) -> Result<Vec<Measurement>, RecordError> {
     if is_record(path)? {
         read_record_measurements(path, region)
     } else {

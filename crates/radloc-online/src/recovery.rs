@@ -72,7 +72,11 @@ mod tests {
         let (min, max) = s.region.bbox();
         let dt = map.detector.sample_period;
         // Poses outside the bounding box, facing towards and away from it.
-        for &(x, y) in &[(min.x - 3.0, min.y - 3.0), (max.x + 2.0, 0.5 * (min.y + max.y)), (0.5 * (min.x + max.x), max.y + 4.0)] {
+        for &(x, y) in &[
+            (min.x - 3.0, min.y - 3.0),
+            (max.x + 2.0, 0.5 * (min.y + max.y)),
+            (0.5 * (min.x + max.x), max.y + 4.0),
+        ] {
             for k in 0..8 {
                 let pose = Pose::new(x, y, k as f64 * std::f64::consts::FRAC_PI_4);
                 let goal = recovery_target(&map, pose.position());

@@ -30,7 +30,11 @@ pub trait Link {
     fn exchange(&mut self, line: &str) -> std::io::Result<String>;
 }
 
-fn send_and_receive<R: BufRead, W: Write>(r: &mut R, w: &mut W, line: &str) -> std::io::Result<String> {
+fn send_and_receive<R: BufRead, W: Write>(
+    r: &mut R,
+    w: &mut W,
+    line: &str,
+) -> std::io::Result<String> {
     let mut b = Vec::with_capacity(line.len() + 1);
     b.extend_from_slice(line.as_bytes());
     b.push(b'\n');
@@ -192,9 +196,11 @@ impl SimRobot {
         let (pose, start_vertex) = start_of(scenario, opts);
         Self {
             site: SimulatedSite::new(scenario, opts.no_sources),
-            noise: opts
-                .seed
-                .rng(if opts.no_sources { Stream::NoSource } else { Stream::Detector }),
+            noise: opts.seed.rng(if opts.no_sources {
+                Stream::NoSource
+            } else {
+                Stream::Detector
+            }),
             region: scenario.region.clone(),
             pose,
             start_vertex,

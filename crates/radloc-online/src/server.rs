@@ -76,7 +76,9 @@ impl fmt::Display for ServerEvent {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ServerEvent::Connected(a) => write!(f, "robot connected from {a}"),
-            ServerEvent::Disconnected(a) => write!(f, "robot at {a} disconnected; waiting for it to reconnect"),
+            ServerEvent::Disconnected(a) => {
+                write!(f, "robot at {a} disconnected; waiting for it to reconnect")
+            }
             ServerEvent::Superseded(a) => write!(f, "a new connection took over from {a}"),
             ServerEvent::Warning(w) => write!(f, "warning: {w}"),
             ServerEvent::Refused(e) => write!(f, "refused a line: {e}"),
@@ -141,7 +143,11 @@ pub enum LineRead {
 /// Reads one `\n`-terminated line into `buf` (cleared first), keeping at
 /// most `max` bytes: a longer line is consumed up to its newline and
 /// reported as [`LineRead::TooLong`] (the buffer left empty). A last line without a newline counts.
-pub fn read_bounded_line<R: BufRead + ?Sized>(r: &mut R, buf: &mut Vec<u8>, max: usize) -> std::io::Result<LineRead> {
+pub fn read_bounded_line<R: BufRead + ?Sized>(
+    r: &mut R,
+    buf: &mut Vec<u8>,
+    max: usize,
+) -> std::io::Result<LineRead> {
     buf.clear();
     let mut len = 0usize;
     let mut any = false;
@@ -214,7 +220,11 @@ impl Server {
 
     /// Rebuilds `session` (fresh, with the record's scenario and seed) from
     /// the record at `path` and continues recording to it.
-    pub fn resume(mut session: Session, path: &Path, sync: bool) -> Result<(Self, ReplayReport), ServerError> {
+    pub fn resume(
+        mut session: Session,
+        path: &Path,
+        sync: bool,
+    ) -> Result<(Self, ReplayReport), ServerError> {
         let record: Record = read_record(path)?;
         let report = replay(&mut session, &record)?;
         let mut recorder = Recorder::append(path, record.complete_bytes, sync)?;
@@ -289,7 +299,9 @@ impl Server {
 
     /// Answers a line too long to keep (its length in bytes).
     pub fn on_too_long(&mut self, len: usize) -> Result<Response, ServerError> {
-        let r = self.refuse(format!("line too long: {len} bytes (at most {MAX_LINE_BYTES})"))?;
+        let r = self.refuse(format!(
+            "line too long: {len} bytes (at most {MAX_LINE_BYTES})"
+        ))?;
         self.record_out(&r.line)?;
         self.report(&r);
         Ok(r)
@@ -313,7 +325,11 @@ impl Server {
             .ok()
             .and_then(|v| v.get(key).and_then(|m| m.as_str()).map(str::to_string))
             .unwrap_or_default();
-        (self.events)(if key == "error" { ServerEvent::Refused(msg) } else { ServerEvent::Warning(msg) });
+        (self.events)(if key == "error" {
+            ServerEvent::Refused(msg)
+        } else {
+            ServerEvent::Warning(msg)
+        });
     }
 
     /// The summary line sent at the end of input (recorded).
@@ -332,10 +348,15 @@ impl Server {
 
     /// Serves request lines from `input`, replies to `output` (each flushed),
     /// until a `stop` or the end of input (then the summary line).
-    pub fn serve_lines<R: BufRead, W: Write>(&mut self, mut input: R, mut output: W) -> Result<End, ServerError> {
+    pub fn serve_lines<R: BufRead, W: Write>(
+        &mut self,
+        mut input: R,
+        mut output: W,
+    ) -> Result<End, ServerError> {
         let mut buf = Vec::new();
         loop {
-            let read = read_bounded_line(&mut input, &mut buf, MAX_LINE_BYTES).map_err(io("cannot read the input"))?;
+            let read = read_bounded_line(&mut input, &mut buf, MAX_LINE_BYTES)
+                .map_err(io("cannot read the input"))?;
             let received = Instant::now();
             let r = match read {
                 LineRead::Eof => {
@@ -359,7 +380,9 @@ impl Server {
 
     /// Serves robots connecting to `listener` until a `stop` (module docs).
     pub fn serve_tcp(&mut self, listener: TcpListener) -> Result<End, ServerError> {
-        let addr = listener.local_addr().map_err(io("cannot read the listening address"))?;
+        let addr = listener
+            .local_addr()
+            .map_err(io("cannot read the listening address"))?;
         let (tx, rx) = mpsc::channel::<Ev>();
         let closing = Arc::new(AtomicBool::new(false));
         {
@@ -404,7 +427,9 @@ impl Server {
                     }
                 }
                 Ev::Line(id, read, bytes, received) => {
-                    let Some((cid, _, _)) = &current else { continue };
+                    let Some((cid, _, _)) = &current else {
+                        continue;
+                    };
                     if *cid != id {
                         continue;
                     }
@@ -436,8 +461,12 @@ impl Server {
         }
         // Wake the accept loop so that it sees `closing` and ends.
         let wake = match addr {
-            SocketAddr::V4(a) if a.ip().is_unspecified() => SocketAddr::from(([127, 0, 0, 1], a.port())),
-            SocketAddr::V6(a) if a.ip().is_unspecified() => SocketAddr::from((std::net::Ipv6Addr::LOCALHOST, a.port())),
+            SocketAddr::V4(a) if a.ip().is_unspecified() => {
+                SocketAddr::from(([127, 0, 0, 1], a.port()))
+            }
+            SocketAddr::V6(a) if a.ip().is_unspecified() => {
+                SocketAddr::from((std::net::Ipv6Addr::LOCALHOST, a.port()))
+            }
             a => a,
         };
         let _ = TcpStream::connect_timeout(&wake, Duration::from_secs(1));
@@ -479,8 +508,12 @@ fn accept_loop(listener: TcpListener, tx: mpsc::Sender<Ev>, closing: Arc<AtomicB
         };
         id += 1;
         let _ = stream.set_nodelay(true);
-        let Ok(peer) = stream.peer_addr() else { continue };
-        let Ok(reader) = stream.try_clone() else { continue };
+        let Ok(peer) = stream.peer_addr() else {
+            continue;
+        };
+        let Ok(reader) = stream.try_clone() else {
+            continue;
+        };
         if tx.send(Ev::Conn(id, stream, peer)).is_err() {
             return;
         }
@@ -537,7 +570,10 @@ mod tests {
             ]
         );
         assert_eq!(lines(b"", 5), vec![]);
-        assert_eq!(lines(b"abcdefgh", 5), vec![(LineRead::TooLong(8), b"".to_vec())]);
+        assert_eq!(
+            lines(b"abcdefgh", 5),
+            vec![(LineRead::TooLong(8), b"".to_vec())]
+        );
     }
 
     #[test]
@@ -548,6 +584,9 @@ mod tests {
             l.push(Duration::from_millis(ms));
         }
         let s = l.summary().unwrap();
-        assert_eq!((s.count, s.median, s.max), (5, Duration::from_millis(3), Duration::from_millis(5)));
+        assert_eq!(
+            (s.count, s.median, s.max),
+            (5, Duration::from_millis(3), Duration::from_millis(5))
+        );
     }
 }

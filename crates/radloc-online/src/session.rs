@@ -196,14 +196,18 @@ impl Session {
         match self.gate.check(region, &z) {
             Err(e) => reject(e.0),
             Ok(Verdict::Repeat) => Response {
-                line: self.last_reply.clone().expect("a repeat follows a used measurement"),
+                line: self
+                    .last_reply
+                    .clone()
+                    .expect("a repeat follows a used measurement"),
                 handled: Handled::Repeated,
             },
             Ok(Verdict::Outside(warning)) => {
                 let pose = pose_of(&z);
                 let command = back_inside(self.engine.map(), pose);
                 let turn = command.v == 0.0;
-                let mut r = self.command_reply(z.t, command, Mode::Global, turn, &self.last_estimate);
+                let mut r =
+                    self.command_reply(z.t, command, Mode::Global, turn, &self.last_estimate);
                 r.warning = Some(warning);
                 Response {
                     line: Reply::Command(r).to_line(),
@@ -221,17 +225,26 @@ impl Session {
             Err(e) => return reject(e.to_string()),
         };
         self.gate.accept(&z);
-        let d = o.decision.clone().expect("a session's engine has a planner");
+        let d = o
+            .decision
+            .clone()
+            .expect("a session's engine has a planner");
         let rec = record_of(&o, &z, pose, d.mode);
         self.trajectory.push(pose);
-        let valid: Vec<Point> = o.estimate.valid_sources().map(|s| Point::new(s.x, s.y)).collect();
-        self.scores.push(score_iteration(&valid, &self.truth, LOCALIZATION_RADIUS));
+        let valid: Vec<Point> = o
+            .estimate
+            .valid_sources()
+            .map(|s| Point::new(s.x, s.y))
+            .collect();
+        self.scores
+            .push(score_iteration(&valid, &self.truth, LOCALIZATION_RADIUS));
         if let Some(obs) = self.observer.as_mut() {
             obs.on_iteration(&IterationView {
                 engine: &self.engine,
                 record: &rec,
                 outcome: &o,
                 trajectory: &self.trajectory,
+                last: o.all_visited,
             });
         }
         self.records.push(rec);
@@ -245,7 +258,11 @@ impl Session {
             }
         }
         let done = self.done();
-        let command = if done { Command { v: 0.0, omega: 0.0 } } else { d.command };
+        let command = if done {
+            Command { v: 0.0, omega: 0.0 }
+        } else {
+            d.command
+        };
         let turn = d.turn_in_place && !done;
         let reply = self.command_reply(z.t, command, d.mode, turn, &o.estimate);
         let line = Reply::Command(reply).to_line();
@@ -257,7 +274,14 @@ impl Session {
         }
     }
 
-    fn command_reply(&self, t: Real, command: Command, mode: Mode, turn: bool, e: &Estimate) -> CommandReply {
+    fn command_reply(
+        &self,
+        t: Real,
+        command: Command,
+        mode: Mode,
+        turn: bool,
+        e: &Estimate,
+    ) -> CommandReply {
         let visits = self.engine.visits();
         CommandReply {
             t,

@@ -20,7 +20,10 @@ use std::hint::black_box;
 
 fn posterior(s: &Scenario) -> ParticleFilter {
     let truth = s.true_sources();
-    let mut pf = ParticleFilter::new(FilterConfig::from_scenario(s), stream_rng(1, 0, Stream::Filter));
+    let mut pf = ParticleFilter::new(
+        FilterConfig::from_scenario(s),
+        stream_rng(1, 0, Stream::Filter),
+    );
     let mut noise = stream_rng(1, 0, Stream::Detector);
     let (min, max) = s.region.bbox();
     let (mut t, mut x, mut y, mut dir) = (0.0, min.x, min.y + 0.5, 1.0);
@@ -37,8 +40,14 @@ fn posterior(s: &Scenario) -> ParticleFilter {
         let l = dead_time(expected_rate(p, 500.0, &truth, 0.5), 2e-5);
         let z: Real = StandardNormal.sample(&mut noise);
         t += 1.0;
-        pf.step(&Measurement { t, x, y, heading: None, cps: (l + l.sqrt() * z).max(0.0) })
-            .unwrap();
+        pf.step(&Measurement {
+            t,
+            x,
+            y,
+            heading: None,
+            cps: (l + l.sqrt() * z).max(0.0),
+        })
+        .unwrap();
     }
     pf
 }
@@ -48,12 +57,21 @@ fn bench(c: &mut Criterion) {
     let pf = posterior(&s);
     let est = pf.peek_estimate();
     let cells = s.cells();
-    let pts: Vec<Point> = (0..5).map(|k| Point::new(10.0 + 0.2 * k as Real, 5.0)).collect();
+    let pts: Vec<Point> = (0..5)
+        .map(|k| Point::new(10.0 + 0.2 * k as Real, 5.0))
+        .collect();
     let mut scratch = EntropyScratch::default();
     let mut out = Vec::new();
     c.bench_function("entropy of 5 candidates N=1e4", |b| {
         b.iter(|| {
-            entropies(&pf, &est, &s.detector, black_box(&pts), &mut scratch, &mut out);
+            entropies(
+                &pf,
+                &est,
+                &s.detector,
+                black_box(&pts),
+                &mut scratch,
+                &mut out,
+            );
             black_box(out[0])
         })
     });

@@ -19,6 +19,26 @@
 //! resumes after local steps. The curiosity of the cells (one pass over the
 //! particles per free cell) is computed only when a sub-goal is chosen and
 //! the robot's own cell is not the answer.
+//!
+//! Two departures from algorithm.md §5.5, both defaults because without
+//! them closed-loop runs on cluttered sites circle for ever and end capped
+//! (see the crate's `tests/closed_loop.rs`), both switchable for a study:
+//!
+//! * **Steering** ([`Steering::Lookahead`]): where the straight segment to
+//!   the sub-goal's centre is blocked, steer at the farthest visible point
+//!   of the shortest free path to it ([`navigation`](crate::navigation))
+//!   rather than at the next A* cell's centre ([`Steering::NextCell`]),
+//!   which is often behind the same obstacle.
+//! * **Carrot** ([`DEFAULT_CARROT`], 1.5 m): the steering point is pulled
+//!   in to at most this distance from the robot, along the free segment to
+//!   it. The criterion f = d/max d over the candidates spans only about
+//!   (step length)/d, a few per cent for a goal 15 m away, and the
+//!   repulsion g then traps the robot in loops next to obstacles; with the
+//!   carrot f spans about 0.5.
+//!
+//! The global planner's target is the paper's (the most curious unvisited
+//! cell, [`TargetRule::MostCurious`]); [`TargetRule::Cheapest`] and
+//! [`TargetRule::CuriosityPerCost`] are study options.
 
 use crate::global::{self, GlobalOptions, NextBest, TargetRule};
 use crate::local::{self, EntropyScratch};
@@ -26,7 +46,7 @@ use crate::navigation::{Field, NavGrid};
 use crate::repulsion::repulsion;
 use crate::safety::{self, Candidate};
 use crate::switch::{self, SwitchReason};
-use crate::world::{Command, Decision, Mode, Planner, World};
+use crate::world::{Command, Decision, Map, Mode, Planner, World};
 use radloc_core::math::{Point, Real};
 
 /// How the curiosity of the cells is computed.
@@ -156,6 +176,19 @@ impl ActivePlanner {
         Self::default()
     }
 
+    /// Builds what the planner would otherwise build at its first need (the
+    /// navigation grid of `map`'s region), so that no decision pays for it.
+    pub fn prepare(&mut self, map: &Map) {
+        let p = &map.planner;
+        if self.nav.is_none() && self.steering == Steering::Lookahead {
+            self.nav = Some(NavGrid::new(
+                &map.region,
+                p.boundary_radius,
+                p.obstacle_radius,
+            ));
+        }
+    }
+
     /// Chooses how the curiosity is computed.
     pub fn with_curiosity_threads(mut self, threads: CuriosityThreads) -> Self {
         self.threads = threads;
@@ -212,18 +245,23 @@ impl ActivePlanner {
         let robot = world.pose.position();
         let resumed = self.last_mode != Some(Mode::Global);
         let keep = !resumed
-            && self
-                .subgoal
-                .is_some_and(|g| !world.visits.is_visited(g) && map.cells.free_cell_of(robot) != Some(g));
+            && self.subgoal.is_some_and(|g| {
+                !world.visits.is_visited(g) && map.cells.free_cell_of(robot) != Some(g)
+            });
         if !keep {
             if global::needs_curiosity(&map.cells, world.visits, robot) {
                 match self.threads {
-                    CuriosityThreads::Single => {
-                        global::curiosity(world.filter, map.cells.centres(), &mut self.rates, &mut self.curiosity)
-                    }
-                    CuriosityThreads::Rayon => {
-                        global::curiosity_parallel(world.filter, map.cells.centres(), &mut self.curiosity)
-                    }
+                    CuriosityThreads::Single => global::curiosity(
+                        world.filter,
+                        map.cells.centres(),
+                        &mut self.rates,
+                        &mut self.curiosity,
+                    ),
+                    CuriosityThreads::Rayon => global::curiosity_parallel(
+                        world.filter,
+                        map.cells.centres(),
+                        &mut self.curiosity,
+                    ),
                 }
                 self.info.curiosity_computed = true;
                 self.stats.curiosity_passes += 1;
@@ -233,7 +271,13 @@ impl ActivePlanner {
                 target: self.target,
                 curiosity_cost: self.curiosity_cost,
             };
-            let nb = global::next_best_cell_with(&map.cells, world.visits, robot, &self.curiosity, &opts);
+            let nb = global::next_best_cell_with(
+                &map.cells,
+                world.visits,
+                robot,
+                &self.curiosity,
+                &opts,
+            );
             self.subgoal = nb.as_ref().map(|n| n.cell);
             if nb.is_some() {
                 self.stats.subgoals += 1;
@@ -299,7 +343,11 @@ impl Planner for ActivePlanner {
             Mode::Global => self.stats.global += 1,
             _ => self.stats.local += 1,
         }
-        let subgoal = if mode == Mode::Global { self.subgoal } else { None };
+        let subgoal = if mode == Mode::Global {
+            self.subgoal
+        } else {
+            None
+        };
 
         safety::feasible_candidates(map, pose, &mut self.candidates);
         if self.candidates.is_empty() {
@@ -317,7 +365,8 @@ impl Planner for ActivePlanner {
         }
 
         self.points.clear();
-        self.points.extend(self.candidates.iter().map(|c| c.end.position()));
+        self.points
+            .extend(self.candidates.iter().map(|c| c.end.position()));
         match (mode, steer) {
             (Mode::Global, Some(t)) => {
                 self.f.clear();
@@ -366,6 +415,124 @@ impl Planner for ActivePlanner {
             mode,
             turn_in_place: false,
             subgoal,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::Visits;
+    use radloc_core::math::Pose;
+    use radloc_core::rng::{Stream, stream_rng};
+    use radloc_core::scenario::Scenario;
+    use radloc_filter::regularize::MoveCounts;
+    use radloc_filter::{FilterConfig, ParticleFilter, StepInfo};
+
+    fn step(log_rel: Real) -> StepInfo {
+        StepInfo {
+            iteration: 5,
+            n_eff: 150.0,
+            resampled: false,
+            log_mean_weight: -7.0,
+            log_relative_mean_weight: log_rel,
+            moves: MoveCounts::default(),
+        }
+    }
+
+    fn setup() -> (Scenario, Map, ParticleFilter) {
+        let s = Scenario::load(None, &["filter.particles=300".into()]).unwrap();
+        let map = Map::from_scenario(&s);
+        let pf = ParticleFilter::new(
+            FilterConfig::from_scenario(&s),
+            stream_rng(3, 0, Stream::Filter),
+        );
+        (s, map, pf)
+    }
+
+    #[test]
+    fn modes_sub_goals_and_turns() {
+        let (_s, map, pf) = setup();
+        let est = pf.peek_estimate();
+        let mut visits = Visits::new(map.cells.len(), 3);
+        let mut planner = ActivePlanner::new();
+        planner.prepare(&map);
+        let c = map.cells.centres()[10];
+        let pose = Pose::new(c.x + 1.0, c.y, 0.0);
+        let world = |pose, st, v: &Visits| -> Decision {
+            let st: StepInfo = st;
+            let w = World {
+                map: &map,
+                filter: &pf,
+                estimate: &est,
+                step: &st,
+                pose,
+                visits: v,
+            };
+            planner.clone().decide(&w)
+        };
+        // Ratio 1 in an unvisited cell: global, towards the own cell's centre.
+        let d = world(pose, step(0.0), &visits);
+        assert_eq!(d.mode, Mode::Global);
+        assert_eq!(d.subgoal, Some(10));
+        assert!(!d.turn_in_place);
+        // Low ratio in an unvisited cell: local; the sub-goal is not reported.
+        let d = world(pose, step(0.1f64.ln()), &visits);
+        assert_eq!((d.mode, d.subgoal), (Mode::Local, None));
+        // The robot's cell visited: global, to another cell.
+        for _ in 0..3 {
+            visits.record(Some(10));
+        }
+        let d = world(pose, step(0.1f64.ln()), &visits);
+        assert_eq!(d.mode, Mode::Global);
+        assert!(d.subgoal.is_some_and(|g| g != 10));
+        // Facing the boundary 5 cm away: no forward action, turn in place.
+        let b = map.region.boundary();
+        let mid = (b[0] + b[1]) * 0.5;
+        let e = b[1] - b[0];
+        let normal_in = Point::new(-e.y, e.x) * (1.0 / (e.x * e.x + e.y * e.y).sqrt());
+        let p = mid + normal_in * 0.05;
+        let facing_out = (-normal_in.y).atan2(-normal_in.x);
+        for lr in [0.0, 0.1f64.ln()] {
+            let d = world(Pose::new(p.x, p.y, facing_out), step(lr), &visits);
+            assert!(d.turn_in_place, "{d:?}");
+            assert_eq!(d.command.v, 0.0);
+            assert!((d.command.omega.abs() - map.robot.turn_rate).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_chosen_action_is_the_argmin() {
+        let (_s, map, pf) = setup();
+        let est = pf.peek_estimate();
+        let visits = Visits::new(map.cells.len(), 3);
+        let mut planner = ActivePlanner::new();
+        let c = map.cells.centres()[12];
+        // Global (ratio 1) and local (ratio 0.1): both rescale f by its max.
+        for lr in [0.0, 0.1f64.ln()] {
+            let st = step(lr);
+            let w = World {
+                map: &map,
+                filter: &pf,
+                estimate: &est,
+                step: &st,
+                pose: Pose::new(c.x - 1.2, c.y + 0.3, 0.4),
+                visits: &visits,
+            };
+            let d = planner.decide(&w);
+            let info = planner.last_info();
+            assert_eq!(info.scored.len(), map.robot.actions.len());
+            let best = info
+                .scored
+                .iter()
+                .min_by(|a, b| a.total.total_cmp(&b.total))
+                .unwrap();
+            assert_eq!(best.candidate.command, d.command);
+            let fmax = info.scored.iter().map(|s| s.f).fold(0.0, Real::max);
+            assert!((fmax - 1.0).abs() < 1e-12, "{fmax}");
+            for s in &info.scored {
+                assert!((s.total - (map.planner.a * s.f + map.planner.b * s.g)).abs() < 1e-12);
+            }
         }
     }
 }

@@ -32,10 +32,19 @@ use std::collections::BinaryHeap;
 /// Curiosity (cps) of every point of `centres`, into `out` (cleared
 /// first): the weighted sd of λ' over the particles. `scratch` holds N
 /// rates. One pass over the particles per point.
-pub fn curiosity(filter: &ParticleFilter, centres: &[Point], scratch: &mut Vec<Real>, out: &mut Vec<Real>) {
+pub fn curiosity(
+    filter: &ParticleFilter,
+    centres: &[Point],
+    scratch: &mut Vec<Real>,
+    out: &mut Vec<Real>,
+) {
     scratch.resize(filter.weights().len(), 0.0);
     out.clear();
-    out.extend(centres.iter().map(|&c| filter.detected_rate_spread(c, scratch).1));
+    out.extend(
+        centres
+            .iter()
+            .map(|&c| filter.detected_rate_spread(c, scratch).1),
+    );
 }
 
 /// As [`curiosity`], with the cells shared out over the rayon thread pool
@@ -45,7 +54,10 @@ pub fn curiosity_parallel(filter: &ParticleFilter, centres: &[Point], out: &mut 
     let n = filter.weights().len();
     let v: Vec<Real> = centres
         .par_iter()
-        .map_init(|| vec![0.0; n], |scratch, &c| filter.detected_rate_spread(c, scratch).1)
+        .map_init(
+            || vec![0.0; n],
+            |scratch, &c| filter.detected_rate_spread(c, scratch).1,
+        )
         .collect();
     out.clear();
     out.extend(v);
@@ -84,17 +96,32 @@ pub fn entry_penalties(cell_size: Real, curiosity: &[Real]) -> Vec<Real> {
     }
     let mean = curiosity.iter().sum::<Real>() / curiosity.len() as Real;
     let eps = 1e-9 * mean + 1e-12;
-    curiosity.iter().map(|&c| cell_size * mean / (c.max(0.0) + eps)).collect()
+    curiosity
+        .iter()
+        .map(|&c| cell_size * mean / (c.max(0.0) + eps))
+        .collect()
 }
 
 /// The cheapest path of free cells from `start` to `goal` (both included)
 /// under the curiosity cost, or None when `goal` cannot be reached.
-pub fn cell_path(cells: &CellGrid, curiosity: &[Real], start: usize, goal: usize, eight: bool) -> Option<Vec<usize>> {
+pub fn cell_path(
+    cells: &CellGrid,
+    curiosity: &[Real],
+    start: usize,
+    goal: usize,
+    eight: bool,
+) -> Option<Vec<usize>> {
     let penalty = entry_penalties(cells.size, curiosity);
     path_with_penalties(cells, &penalty, start, goal, eight)
 }
 
-fn path_with_penalties(cells: &CellGrid, penalty: &[Real], start: usize, goal: usize, eight: bool) -> Option<Vec<usize>> {
+fn path_with_penalties(
+    cells: &CellGrid,
+    penalty: &[Real],
+    start: usize,
+    goal: usize,
+    eight: bool,
+) -> Option<Vec<usize>> {
     let n = cells.len();
     let c = cells.centres();
     let mut g = vec![Real::INFINITY; n];
@@ -202,14 +229,23 @@ impl GlobalOptions {
 
 /// Dijkstra from `start` over the free cells: (cost, parent) per cell,
 /// infinite cost and `usize::MAX` parent where unreachable.
-fn costs_from(cells: &CellGrid, penalty: &[Real], start: usize, eight: bool) -> (Vec<Real>, Vec<usize>) {
+fn costs_from(
+    cells: &CellGrid,
+    penalty: &[Real],
+    start: usize,
+    eight: bool,
+) -> (Vec<Real>, Vec<usize>) {
     let n = cells.len();
     let c = cells.centres();
     let mut g = vec![Real::INFINITY; n];
     let mut parent = vec![usize::MAX; n];
     let mut heap = BinaryHeap::new();
     g[start] = 0.0;
-    heap.push(Open { f: 0.0, g: 0.0, node: start });
+    heap.push(Open {
+        f: 0.0,
+        g: 0.0,
+        node: start,
+    });
     while let Some(Open { g: gi, node: i, .. }) = heap.pop() {
         if gi > g[i] {
             continue;
@@ -219,7 +255,11 @@ fn costs_from(cells: &CellGrid, penalty: &[Real], start: usize, eight: bool) -> 
             if gj < g[j] {
                 g[j] = gj;
                 parent[j] = i;
-                heap.push(Open { f: gj, g: gj, node: j });
+                heap.push(Open {
+                    f: gj,
+                    g: gj,
+                    node: j,
+                });
             }
         }
     }
@@ -245,7 +285,13 @@ pub fn next_best_cell(
     curiosity: &[Real],
     eight: bool,
 ) -> Option<NextBest> {
-    next_best_cell_with(cells, visits, robot, curiosity, &GlobalOptions::paper(eight))
+    next_best_cell_with(
+        cells,
+        visits,
+        robot,
+        curiosity,
+        &GlobalOptions::paper(eight),
+    )
 }
 
 /// [`next_best_cell`] with options.
@@ -279,7 +325,12 @@ pub fn next_best_cell_with(
     };
     let nearest = || {
         unvisited()
-            .min_by(|&a, &b| robot.dist2(c[a]).total_cmp(&robot.dist2(c[b])).then(a.cmp(&b)))
+            .min_by(|&a, &b| {
+                robot
+                    .dist2(c[a])
+                    .total_cmp(&robot.dist2(c[b]))
+                    .then(a.cmp(&b))
+            })
             .expect("some cell is unvisited")
     };
     let (target, path) = match opts.target {
@@ -293,7 +344,10 @@ pub fn next_best_cell_with(
                         .then(b.cmp(&a))
                 })
                 .expect("some cell is unvisited");
-            (target, path_with_penalties(cells, &penalty, start, target, opts.eight_connected))
+            (
+                target,
+                path_with_penalties(cells, &penalty, start, target, opts.eight_connected),
+            )
         }
         rule => {
             let (cost, parent) = costs_from(cells, &penalty, start, opts.eight_connected);
@@ -412,13 +466,29 @@ mod tests {
         let cfg = FilterConfig::from_scenario(&s);
         let mut ps = ParticleSet::zeros(3, 2);
         ps.set_particle(0, 400.0, &[]);
-        ps.set_particle(1, 500.0, &[Source { x: 10.0, y: 5.0, intensity: 1000.0 }]);
+        ps.set_particle(
+            1,
+            500.0,
+            &[Source {
+                x: 10.0,
+                y: 5.0,
+                intensity: 1000.0,
+            }],
+        );
         ps.set_particle(
             2,
             600.0,
             &[
-                Source { x: 10.0, y: 5.0, intensity: 1000.0 },
-                Source { x: 13.0, y: 9.0, intensity: 2500.0 },
+                Source {
+                    x: 10.0,
+                    y: 5.0,
+                    intensity: 1000.0,
+                },
+                Source {
+                    x: 13.0,
+                    y: 9.0,
+                    intensity: 2500.0,
+                },
             ],
         );
         let pf = ParticleFilter::from_particles(cfg, ps, stream_rng(1, 0, Stream::Filter));
@@ -449,20 +519,39 @@ mod tests {
         cfg.params.resample_threshold = 0.0; // keep the two particles as they are
         let mut ps = ParticleSet::zeros(2, 1);
         ps.set_particle(0, 400.0, &[]);
-        ps.set_particle(1, 500.0, &[Source { x: 10.0, y: 5.0, intensity: 1000.0 }]);
+        ps.set_particle(
+            1,
+            500.0,
+            &[Source {
+                x: 10.0,
+                y: 5.0,
+                intensity: 1000.0,
+            }],
+        );
         let mut pf = ParticleFilter::from_particles(cfg, ps, stream_rng(1, 0, Stream::Filter));
         let c = Point::new(10.0, 6.0);
         let mut scratch = Vec::new();
         let mut out = Vec::new();
         curiosity(&pf, &[c], &mut scratch, &mut out);
         let before = out[0];
-        pf.step(&radloc_core::Measurement { t: 1.0, x: 0.0, y: 0.0, heading: None, cps: 420.0 }).unwrap();
+        pf.step(&radloc_core::Measurement {
+            t: 1.0,
+            x: 0.0,
+            y: 0.0,
+            heading: None,
+            cps: 420.0,
+        })
+        .unwrap();
         let w = pf.weights().to_vec();
         let det: [Real; 2] = [400.0 * (-0.008f64).exp(), 1300.0 * (-0.026f64).exp()];
         let m = w[0] * det[0] + w[1] * det[1];
         let sd = (w[0] * (det[0] - m).powi(2) + w[1] * (det[1] - m).powi(2)).sqrt();
         curiosity(&pf, &[c], &mut scratch, &mut out);
-        assert!((out[0] - sd).abs() < 1e-6 * sd.max(1.0), "{} vs {sd}", out[0]);
+        assert!(
+            (out[0] - sd).abs() < 1e-6 * sd.max(1.0),
+            "{} vs {sd}",
+            out[0]
+        );
         assert!(out[0] < before);
     }
 
@@ -527,7 +616,10 @@ mod tests {
         let r = Region::new(&rect(0.0, 0.0, 15.0, 9.0), &[rect(6.2, 0.2, 8.8, 8.8)]).unwrap();
         let g = CellGrid::new(&r, 3.0);
         let flat = vec![1.0; g.len()];
-        assert_eq!(cell_path(&g, &flat, cell(&g, 0, 0), cell(&g, 4, 0), true), None);
+        assert_eq!(
+            cell_path(&g, &flat, cell(&g, 0, 0), cell(&g, 4, 0), true),
+            None
+        );
         // Next-best falls back to the nearest unvisited cell: from (1.5, 1.5)
         // with (0, 0) visited and the curious target across the wall.
         let mut v = Visits::new(g.len(), 3);
@@ -539,7 +631,10 @@ mod tests {
         let nb = next_best_cell(&g, &v, Point::new(1.5, 1.5), &cur, true).unwrap();
         assert_eq!(nb.rule, NextBestRule::Nearest);
         assert_eq!(nb.target, Some(cell(&g, 4, 2)));
-        assert!(nb.cell == cell(&g, 1, 0) || nb.cell == cell(&g, 0, 1), "{nb:?}");
+        assert!(
+            nb.cell == cell(&g, 1, 0) || nb.cell == cell(&g, 0, 1),
+            "{nb:?}"
+        );
     }
 
     #[test]
@@ -601,10 +696,16 @@ mod tests {
         let flat = vec![1.0; g.len()];
         // In the clear: straight at the sub-goal centre.
         let sub = cell(&g, 1, 2);
-        assert_eq!(steering_point(&map, Point::new(1.0, 1.0), sub, &flat), g.centres()[sub]);
+        assert_eq!(
+            steering_point(&map, Point::new(1.0, 1.0), sub, &flat),
+            g.centres()[sub]
+        );
         // Behind the wall: at the next cell on the path, (1, 1).
         let sub = cell(&g, 4, 0);
-        assert_eq!(steering_point(&map, Point::new(1.0, 1.0), sub, &flat), g.centres()[cell(&g, 1, 1)]);
+        assert_eq!(
+            steering_point(&map, Point::new(1.0, 1.0), sub, &flat),
+            g.centres()[cell(&g, 1, 1)]
+        );
         // From outside any free cell (in the wall's column, north of the
         // wall's cell row 1 but in cell (2, 1) which is not free): the first
         // path cell, the nearest free cell.

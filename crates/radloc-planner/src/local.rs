@@ -31,7 +31,12 @@ pub fn estimate_sources(estimate: &Estimate) -> Vec<Source> {
 }
 
 /// The noise-free detected rate λ'(p, θ̂) (cps) of the estimate at `p`.
-pub fn hypothetical_reading(estimate: &Estimate, sources: &[Source], p: Point, detector: &DetectorParams) -> Real {
+pub fn hypothetical_reading(
+    estimate: &Estimate,
+    sources: &[Source],
+    p: Point,
+    detector: &DetectorParams,
+) -> Real {
     dead_time(
         expected_rate(p, estimate.background, sources, detector.height),
         detector.dead_time,
@@ -163,8 +168,24 @@ mod tests {
         let s = Scenario::reference_site();
         let cfg = FilterConfig::from_scenario(&s);
         let mut ps = ParticleSet::zeros(2, 2);
-        ps.set_particle(0, 500.0, &[Source { x: 5.0, y: 5.0, intensity: 5000.0 }]);
-        ps.set_particle(1, 500.0, &[Source { x: 15.0, y: 5.0, intensity: 5000.0 }]);
+        ps.set_particle(
+            0,
+            500.0,
+            &[Source {
+                x: 5.0,
+                y: 5.0,
+                intensity: 5000.0,
+            }],
+        );
+        ps.set_particle(
+            1,
+            500.0,
+            &[Source {
+                x: 15.0,
+                y: 5.0,
+                intensity: 5000.0,
+            }],
+        );
         let pf = ParticleFilter::from_particles(cfg, ps, stream_rng(1, 0, Stream::Filter));
         let e = est(500.0, &[(5.0, 5.0, 5000.0)]);
         let mut scratch = EntropyScratch::default();

@@ -22,7 +22,6 @@
 //! g the repulsion of §5.6 at the node, so paths keep the clearance the
 //! action criterion asks for.
 
-use crate::repulsion::repulsion;
 use radloc_core::geometry::Region;
 use radloc_core::math::{Point, Real};
 use std::cmp::Ordering;
@@ -52,7 +51,16 @@ pub struct NavGrid {
     edges: Vec<u8>,
 }
 
-const DIRS: [(i64, i64); 8] = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)];
+const DIRS: [(i64, i64); 8] = [
+    (1, 0),
+    (1, 1),
+    (0, 1),
+    (-1, 1),
+    (-1, 0),
+    (-1, -1),
+    (0, -1),
+    (1, -1),
+];
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Open {
@@ -101,7 +109,12 @@ impl NavGrid {
         let mut factor = vec![Real::INFINITY; nx * ny];
         // Clearance (m) to the nearest ring, or a lower bound above `diag`.
         let mut clearance = vec![0.0; nx * ny];
-        let centre = |i: usize, j: usize| Point::new(min.x + (i as Real + 0.5) * res, min.y + (j as Real + 0.5) * res);
+        let centre = |i: usize, j: usize| {
+            Point::new(
+                min.x + (i as Real + 0.5) * res,
+                min.y + (j as Real + 0.5) * res,
+            )
+        };
         for j in 0..ny {
             for i in 0..nx {
                 let p = centre(i, j);
@@ -198,7 +211,11 @@ impl NavGrid {
                 }
             }
         }
-        out.sort_by(|&a, &b| p.dist2(self.centre(a)).total_cmp(&p.dist2(self.centre(b))).then(a.cmp(&b)));
+        out.sort_by(|&a, &b| {
+            p.dist2(self.centre(a))
+                .total_cmp(&p.dist2(self.centre(b)))
+                .then(a.cmp(&b))
+        });
         out
     }
 
@@ -235,7 +252,10 @@ impl NavGrid {
                 if dm < dist[m] {
                     dist[m] = dm;
                     next[m] = node;
-                    heap.push(Open { d: dm, node: m as u32 });
+                    heap.push(Open {
+                        d: dm,
+                        node: m as u32,
+                    });
                 }
             }
         }

@@ -35,7 +35,14 @@ pub struct Candidate {
 /// Whether driving (v, ω) for `dt` from `pose` keeps the robot in the free
 /// region: the arc sampled every `step` metres is a free polyline
 /// ([`Region::path_is_free`]) and, for ω ≠ 0, the exact arc meets no ring.
-pub fn action_is_feasible(region: &Region, pose: Pose, v: Real, omega: Real, dt: Real, step: Real) -> bool {
+pub fn action_is_feasible(
+    region: &Region,
+    pose: Pose,
+    v: Real,
+    omega: Real,
+    dt: Real,
+    step: Real,
+) -> bool {
     region.path_is_free(&arc_points(pose, v, omega, dt, step))
         && (omega.abs() < 1e-12 || v == 0.0 || !arc_hits_rings(region, pose, v, omega, dt))
 }
@@ -51,7 +58,8 @@ pub fn arc_hits_rings(region: &Region, pose: Pose, v: Real, omega: Real, dt: Rea
     let centre = Point::new(pose.x - rho * s, pose.y + rho * c);
     let r = rho.abs();
     let sweep = (omega * dt).abs();
-    let rings = std::iter::once(region.boundary()).chain(region.obstacles().iter().map(|o| o.as_slice()));
+    let rings =
+        std::iter::once(region.boundary()).chain(region.obstacles().iter().map(|o| o.as_slice()));
     for ring in rings {
         let n = ring.len();
         for i in 0..n {
@@ -160,13 +168,22 @@ pub fn turn_towards_opening(map: &Map, pose: Pose) -> Command {
     for k in 1..=max_turns {
         let a = k as Real * turn;
         if feasible_at(wrap_angle(pose.heading + a)) {
-            return Command { v: 0.0, omega: rate };
+            return Command {
+                v: 0.0,
+                omega: rate,
+            };
         }
         if feasible_at(wrap_angle(pose.heading - a)) {
-            return Command { v: 0.0, omega: -rate };
+            return Command {
+                v: 0.0,
+                omega: -rate,
+            };
         }
     }
-    Command { v: 0.0, omega: rate }
+    Command {
+        v: 0.0,
+        omega: rate,
+    }
 }
 
 #[cfg(test)]
@@ -189,7 +206,11 @@ mod tests {
         let r = Region::new(&square(0.0, 0.0, 10.0), &[]).unwrap();
         // 0.3 m from the east wall, facing it: every forward action leaves.
         let p = Pose::new(9.7, 5.0, 0.0);
-        for &(v, w) in &[(0.6, 0.0), (0.5, 0.3927), (0.4, 0.7854)] {
+        for &(v, w) in &[
+            (0.6, 0.0),
+            (0.5, std::f64::consts::FRAC_PI_8),
+            (0.4, std::f64::consts::FRAC_PI_4),
+        ] {
             assert!(!action_is_feasible(&r, p, v, w, 1.0, 0.1));
         }
         // Facing away, all are.
@@ -202,14 +223,21 @@ mod tests {
         // A pose from a closed-loop run: the tight right arc (0.4, −π/4)
         // passes 0.1 mm inside the corner (9, 2) of an obstacle; 0.1 m chords
         // miss it (sagitta 2.5 mm), the exact test does not.
-        let r = Region::new(&square(0.0, 0.0, 24.0), &[vec![
-            Point::new(9.0, 2.0),
-            Point::new(11.0, 2.0),
-            Point::new(11.0, 3.0),
-            Point::new(9.0, 3.0),
-        ]])
+        let r = Region::new(
+            &square(0.0, 0.0, 24.0),
+            &[vec![
+                Point::new(9.0, 2.0),
+                Point::new(11.0, 2.0),
+                Point::new(11.0, 3.0),
+                Point::new(9.0, 3.0),
+            ]],
+        )
         .unwrap();
-        let pose = Pose::new(8.909637815085201, 2.1227999379137947, -std::f64::consts::FRAC_PI_4);
+        let pose = Pose::new(
+            8.909637815085201,
+            2.1227999379137947,
+            -std::f64::consts::FRAC_PI_4,
+        );
         let (v, w) = (0.4, -std::f64::consts::FRAC_PI_4);
         assert!(r.path_is_free(&arc_points(pose, v, w, 1.0, 0.1)));
         assert!(!r.path_is_free(&arc_points(pose, v, w, 1.0, 0.001)));
@@ -221,14 +249,34 @@ mod tests {
         assert!(!arc_hits_rings(&r, clear, v, -w, 1.0));
         // An arc that ends just past a wall: hit by both tests.
         let wall = Pose::new(23.7, 12.0, 0.0);
-        assert!(arc_hits_rings(&r, wall, 0.5, 0.3927, 1.0));
+        assert!(arc_hits_rings(
+            &r,
+            wall,
+            0.5,
+            std::f64::consts::FRAC_PI_8,
+            1.0
+        ));
     }
 
     #[test]
     fn obstacles_block_arcs() {
         let r = Region::new(&square(0.0, 0.0, 10.0), &[square(5.0, 4.0, 2.0)]).unwrap();
-        assert!(!action_is_feasible(&r, Pose::new(4.6, 5.0, 0.0), 0.6, 0.0, 1.0, 0.1));
-        assert!(action_is_feasible(&r, Pose::new(4.6, 5.0, 0.5 * std::f64::consts::PI), 0.6, 0.0, 1.0, 0.1));
+        assert!(!action_is_feasible(
+            &r,
+            Pose::new(4.6, 5.0, 0.0),
+            0.6,
+            0.0,
+            1.0,
+            0.1
+        ));
+        assert!(action_is_feasible(
+            &r,
+            Pose::new(4.6, 5.0, 0.5 * std::f64::consts::PI),
+            0.6,
+            0.0,
+            1.0,
+            0.1
+        ));
     }
 
     #[test]

@@ -118,7 +118,10 @@ mod tests {
             let p = start_pose(region, k);
             let v = region.boundary()[k];
             assert!(region.is_free(p.position()), "vertex {k}: {p:?}");
-            assert!((p.position().dist(v) - START_INSET).abs() < 1e-9, "vertex {k}: {p:?}");
+            assert!(
+                (p.position().dist(v) - START_INSET).abs() < 1e-9,
+                "vertex {k}: {p:?}"
+            );
             assert!(heading_points_inward(region, p), "vertex {k}: {p:?}");
         }
     }
@@ -182,7 +185,10 @@ mod tests {
         check_all_vertices(&r);
         // Top-left vertex (0, 10): the centroid is not visible; bisector (1, −1)/√2.
         let p = start_pose(&r, 7);
-        assert!((p.heading + std::f64::consts::FRAC_PI_4).abs() < 1e-12, "{p:?}");
+        assert!(
+            (p.heading + std::f64::consts::FRAC_PI_4).abs() < 1e-12,
+            "{p:?}"
+        );
     }
 
     #[test]

@@ -82,7 +82,10 @@ mod tests {
         // At t = 1 the ratio is 1: global.
         assert_eq!(switch(&map, c, &v, &step(0.0)), SwitchReason::WeightRatio);
         // Exactly at the threshold: not above it, local.
-        assert_eq!(switch(&map, c, &v, &step(0.35f64.ln())), SwitchReason::Local);
+        assert_eq!(
+            switch(&map, c, &v, &step(0.35f64.ln())),
+            SwitchReason::Local
+        );
         // Visited cell: global whatever the ratio.
         for _ in 0..3 {
             v.record(Some(0));

@@ -65,17 +65,28 @@ fn localized(est: &radloc_filter::Estimate, s: &Source) -> bool {
 fn run(s: &Scenario, seed: u64) -> Run {
     let map = Map::from_scenario(s);
     let truth = s.true_sources();
-    let mut pf = ParticleFilter::new(FilterConfig::from_scenario(s), stream_rng(seed, 0, Stream::Filter));
+    let mut pf = ParticleFilter::new(
+        FilterConfig::from_scenario(s),
+        stream_rng(seed, 0, Stream::Filter),
+    );
     let mut noise = stream_rng(seed, 0, Stream::Detector);
-    let (k, mut pose): (usize, Pose) = random_start(&s.region, &mut stream_rng(seed, 0, Stream::Start));
+    let (k, mut pose): (usize, Pose) =
+        random_start(&s.region, &mut stream_rng(seed, 0, Stream::Start));
     let mut visits = Visits::new(map.cells.len(), s.survey.min_samples_per_cell);
     let mut planner = ActivePlanner::new();
-    if let Some(c) = std::env::var("RADLOC_CARROT").ok().and_then(|v| v.parse::<Real>().ok()) {
+    if let Some(c) = std::env::var("RADLOC_CARROT")
+        .ok()
+        .and_then(|v| v.parse::<Real>().ok())
+    {
         planner = planner.with_carrot((c > 0.0).then_some(c));
     }
     match std::env::var("RADLOC_TARGET").as_deref() {
-        Ok("cheapest") => planner = planner.with_target_rule(radloc_planner::global::TargetRule::Cheapest),
-        Ok("per-cost") => planner = planner.with_target_rule(radloc_planner::global::TargetRule::CuriosityPerCost),
+        Ok("cheapest") => {
+            planner = planner.with_target_rule(radloc_planner::global::TargetRule::Cheapest)
+        }
+        Ok("per-cost") => {
+            planner = planner.with_target_rule(radloc_planner::global::TargetRule::CuriosityPerCost)
+        }
         _ => {}
     }
     if std::env::var("RADLOC_NO_CURIOSITY_COST").is_ok() {
@@ -97,8 +108,14 @@ fn run(s: &Scenario, seed: u64) -> Run {
     };
     for t in 1..=CAP {
         let p = pose.position();
-        assert!(s.region.is_free(p), "seed {seed}, t = {t}: robot at {p:?} is not free");
-        let lam = dead_time(expected_rate(p, BACKGROUND, &truth, s.detector.height), s.detector.dead_time);
+        assert!(
+            s.region.is_free(p),
+            "seed {seed}, t = {t}: robot at {p:?} is not free"
+        );
+        let lam = dead_time(
+            expected_rate(p, BACKGROUND, &truth, s.detector.height),
+            s.detector.dead_time,
+        );
         let z: Real = StandardNormal.sample(&mut noise);
         let nu = (lam + lam.sqrt() * z).max(0.0);
         let step = pf
@@ -183,7 +200,10 @@ fn run(s: &Scenario, seed: u64) -> Run {
 }
 
 fn check_scenario(name: &str, seeds: std::ops::Range<u64>) {
-    let seeds = match std::env::var("RADLOC_CHECK_SEEDS").ok().and_then(|v| v.parse::<u64>().ok()) {
+    let seeds = match std::env::var("RADLOC_CHECK_SEEDS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
         Some(n) => 0..n,
         None => seeds,
     };
@@ -239,7 +259,10 @@ fn scenario_cell_counts() {
 #[test]
 #[ignore]
 fn study_reference_site() {
-    let seeds: u64 = std::env::var("RADLOC_SEEDS").ok().and_then(|v| v.parse().ok()).unwrap_or(20);
+    let seeds: u64 = std::env::var("RADLOC_SEEDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(20);
     let extra: Vec<String> = std::env::var("RADLOC_SET")
         .map(|v| v.split_whitespace().map(String::from).collect())
         .unwrap_or_default();
@@ -255,15 +278,29 @@ fn study_reference_site() {
     let decisions: usize = runs.iter().map(|r| r.decisions).sum();
     let time: Duration = runs.iter().map(|r| r.decide_time).sum();
     let max = runs.iter().map(|r| r.max_decide).max().unwrap_or_default();
-    let all: Vec<Real> = runs.iter().filter_map(|r| r.all_localized_at).map(|x| x as Real).collect();
+    let all: Vec<Real> = runs
+        .iter()
+        .filter_map(|r| r.all_localized_at)
+        .map(|x| x as Real)
+        .collect();
     for (i, r) in runs.iter().enumerate() {
         eprintln!(
             "seed {i:2} v{} it {:4} local {:4} global {:4} turns {:3} ever {:?} end {:?} all-at {:?}",
-            r.start_vertex, r.iterations, r.local, r.global, r.turns, r.ever, r.at_end, r.all_localized_at
+            r.start_vertex,
+            r.iterations,
+            r.local,
+            r.global,
+            r.turns,
+            r.ever,
+            r.at_end,
+            r.all_localized_at
         );
     }
     eprintln!("overrides {extra:?}");
-    eprintln!("total iterations {mean:.1} ± {sd:.1} (capped {})", runs.iter().filter(|r| r.capped).count());
+    eprintln!(
+        "total iterations {mean:.1} ± {sd:.1} (capped {})",
+        runs.iter().filter(|r| r.capped).count()
+    );
     eprintln!(
         "local share {:.1} %, turns in place {:.1} per run",
         100.0 * runs.iter().map(|r| r.local).sum::<usize>() as Real / decisions as Real,
@@ -290,8 +327,18 @@ fn study_reference_site() {
         time.as_secs_f64() * 1e6 / decisions as Real,
         max.as_secs_f64() * 1e6
     );
-    for (k, name) in ["local", "global, curiosity computed", "global, sub-goal kept"].iter().enumerate() {
-        let mut v: Vec<Real> = runs.iter().flat_map(|r| r.times[k].iter().copied()).collect();
+    for (k, name) in [
+        "local",
+        "global, curiosity computed",
+        "global, sub-goal kept",
+    ]
+    .iter()
+    .enumerate()
+    {
+        let mut v: Vec<Real> = runs
+            .iter()
+            .flat_map(|r| r.times[k].iter().copied())
+            .collect();
         v.sort_by(|a, b| a.total_cmp(b));
         if v.is_empty() {
             continue;

@@ -72,6 +72,8 @@ pub struct IterationView<'a> {
     pub outcome: &'a Outcome,
     /// Poses of all measurements so far, this one included.
     pub trajectory: &'a [Pose],
+    /// This is the survey's final iteration.
+    pub last: bool,
 }
 
 /// Watches a survey (progress, snapshots for figures, logs). The library
@@ -267,6 +269,7 @@ pub fn run_active(
             record: &rec,
             outcome: &o,
             trajectory: &trajectory,
+            last: o.all_visited || it + 1 == cap,
         });
         records.push(rec);
         measurements.push(z);
@@ -350,7 +353,7 @@ pub fn replay(
     let mut records = Vec::new();
     let mut scores = Vec::new();
     let mut trajectory = Vec::new();
-    for z in measurements {
+    for (k, z) in measurements.iter().enumerate() {
         let pose = Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
         let o = engine.step(z, pose)?;
         let rec = record_of(&o, z, pose, Mode::Systematic);
@@ -361,6 +364,7 @@ pub fn replay(
             record: &rec,
             outcome: &o,
             trajectory: &trajectory,
+            last: k + 1 == measurements.len(),
         });
         records.push(rec);
     }

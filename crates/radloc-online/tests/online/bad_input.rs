@@ -2,6 +2,7 @@
 
 use crate::common::*;
 use crate::tcp::spawn_server;
+use radloc_core::math::Pose;
 use radloc_core::measurement::Measurement;
 use radloc_online::protocol::{MAX_LINE_BYTES, Reply, measurement_line};
 use radloc_online::recovery::recovery_target;
@@ -9,7 +10,6 @@ use radloc_online::robot::{Link, SimRobot, TcpLink};
 use radloc_online::server::Server;
 use radloc_planner::Map;
 use radloc_planner::kinematics::arc;
-use radloc_core::math::Pose;
 use std::time::Duration;
 
 /// A link that, before every `every`-th measurement, sends each kind of bad
@@ -34,22 +34,71 @@ impl<L: Link> Saboteur<L> {
     }
 
     fn sabotage(&mut self, z: &Measurement) {
-        let f = |t: f64, x: f64, y: f64, cps: String| format!(r#"{{"t":{t:?},"x":{x:?},"y":{y:?},"heading":0.5,"cps":{cps}}}"#);
+        let f = |t: f64, x: f64, y: f64, cps: String| {
+            format!(r#"{{"t":{t:?},"x":{x:?},"y":{y:?},"heading":0.5,"cps":{cps}}}"#)
+        };
         self.expect_error("invalid JSON", "this is not JSON", "invalid JSON");
-        self.expect_error("truncated JSON", &f(z.t, z.x, z.y, "5".into())[..20], "invalid JSON");
+        self.expect_error(
+            "truncated JSON",
+            &f(z.t, z.x, z.y, "5".into())[..20],
+            "invalid JSON",
+        );
         self.expect_error("not an object", "[1, 2, 3]", "expected a JSON object");
-        self.expect_error("missing field", &format!(r#"{{"t":{},"x":{},"y":{},"heading":0.1}}"#, z.t, z.x, z.y), "missing field `cps`");
-        self.expect_error("null rate", &f(z.t, z.x, z.y, "null".into()), "finite number");
-        self.expect_error("NaN rate", &f(z.t, z.x, z.y, "NaN".into()), "NaN and Infinity");
-        self.expect_error("infinite rate", &f(z.t, z.x, z.y, "1e999".into()), "invalid JSON");
-        self.expect_error("string rate", &f(z.t, z.x, z.y, "\"612\"".into()), "finite number, got a string");
-        self.expect_error("negative rate", &f(z.t, z.x, z.y, "-3.5".into()), "negative count rate");
-        self.expect_error("unknown field", &format!(r#"{{"t":{},"x":{},"y":{},"heading":0.1,"cps":5,"cpm":5}}"#, z.t, z.x, z.y), "unknown field `cpm`");
-        self.expect_error("unknown type", r#"{"type":"pause"}"#, "unknown request type");
+        self.expect_error(
+            "missing field",
+            &format!(r#"{{"t":{},"x":{},"y":{},"heading":0.1}}"#, z.t, z.x, z.y),
+            "missing field `cps`",
+        );
+        self.expect_error(
+            "null rate",
+            &f(z.t, z.x, z.y, "null".into()),
+            "finite number",
+        );
+        self.expect_error(
+            "NaN rate",
+            &f(z.t, z.x, z.y, "NaN".into()),
+            "NaN and Infinity",
+        );
+        self.expect_error(
+            "infinite rate",
+            &f(z.t, z.x, z.y, "1e999".into()),
+            "invalid JSON",
+        );
+        self.expect_error(
+            "string rate",
+            &f(z.t, z.x, z.y, "\"612\"".into()),
+            "finite number, got a string",
+        );
+        self.expect_error(
+            "negative rate",
+            &f(z.t, z.x, z.y, "-3.5".into()),
+            "negative count rate",
+        );
+        self.expect_error(
+            "unknown field",
+            &format!(
+                r#"{{"t":{},"x":{},"y":{},"heading":0.1,"cps":5,"cpm":5}}"#,
+                z.t, z.x, z.y
+            ),
+            "unknown field `cpm`",
+        );
+        self.expect_error(
+            "unknown type",
+            r#"{"type":"pause"}"#,
+            "unknown request type",
+        );
         if let Some((last_line, last_reply)) = self.last.clone() {
             let last: Measurement = serde_json::from_str(&last_line).unwrap();
-            self.expect_error("time backwards", &f(last.t - 0.5, z.x, z.y, "5".into()), "time goes backwards");
-            self.expect_error("same time, other values", &f(last.t, z.x, z.y, (last.cps + 1.0).to_string()), "times must increase");
+            self.expect_error(
+                "time backwards",
+                &f(last.t - 0.5, z.x, z.y, "5".into()),
+                "time goes backwards",
+            );
+            self.expect_error(
+                "same time, other values",
+                &f(last.t, z.x, z.y, (last.cps + 1.0).to_string()),
+                "times must increase",
+            );
             // A retransmission gets the same reply again.
             assert_eq!(self.inner.exchange(&last_line).unwrap(), last_reply);
             self.kinds_seen.insert("repeat");
@@ -57,19 +106,36 @@ impl<L: Link> Saboteur<L> {
         // Outside the region: a warning and a command back inside.
         let (min, _) = self.map.region.bbox();
         let out = Pose::new(min.x - 2.0, min.y - 1.0, 0.3);
-        let line = measurement_line(&Measurement { t: z.t, x: out.x, y: out.y, heading: Some(out.heading), cps: 600.0 });
+        let line = measurement_line(&Measurement {
+            t: z.t,
+            x: out.x,
+            y: out.y,
+            heading: Some(out.heading),
+            cps: 600.0,
+        });
         match Reply::parse(&self.inner.exchange(&line).unwrap()).unwrap() {
             Reply::Command(c) => {
-                assert!(c.warning.as_deref().unwrap().contains("outside the region"), "{c:?}");
+                assert!(
+                    c.warning.as_deref().unwrap().contains("outside the region"),
+                    "{c:?}"
+                );
                 let goal = recovery_target(&self.map, out.position());
-                let end = arc(out, c.command.v, c.command.omega, self.map.detector.sample_period);
+                let end = arc(
+                    out,
+                    c.command.v,
+                    c.command.omega,
+                    self.map.detector.sample_period,
+                );
                 assert!(end.position().dist(goal) <= out.position().dist(goal));
             }
             r => panic!("outside: {r:?}"),
         }
         self.kinds_seen.insert("outside");
         // A query changes nothing either.
-        assert!(matches!(Reply::parse(&self.inner.exchange(r#"{"type":"estimate"}"#).unwrap()).unwrap(), Reply::Estimate(_)));
+        assert!(matches!(
+            Reply::parse(&self.inner.exchange(r#"{"type":"estimate"}"#).unwrap()).unwrap(),
+            Reply::Estimate(_)
+        ));
     }
 }
 

@@ -55,8 +55,18 @@ pub fn assert_same_run(online: &SurveyRun, offline: &SurveyRun) {
     assert_eq!(json(&online.scores), json(&offline.scores));
     assert_eq!(online.visit_counts, offline.visit_counts);
     assert_eq!(
-        (online.capped, online.completed, online.count_fallbacks, online.safety_violations),
-        (offline.capped, offline.completed, offline.count_fallbacks, offline.safety_violations)
+        (
+            online.capped,
+            online.completed,
+            online.count_fallbacks,
+            online.safety_violations
+        ),
+        (
+            offline.capped,
+            offline.completed,
+            offline.count_fallbacks,
+            offline.safety_violations
+        )
     );
 }
 
@@ -65,7 +75,12 @@ pub struct Direct<'a>(pub &'a mut Server);
 
 impl Link for Direct<'_> {
     fn exchange(&mut self, line: &str) -> std::io::Result<String> {
-        Ok(self.0.on_line(line.as_bytes()).unwrap().expect("not blank").line)
+        Ok(self
+            .0
+            .on_line(line.as_bytes())
+            .unwrap()
+            .expect("not blank")
+            .line)
     }
 }
 

@@ -2,14 +2,20 @@
 
 use crate::common::*;
 use radloc_online::protocol::Reply;
-use radloc_online::record::{read_measurements_any, read_record, read_record_measurements, Entry};
+use radloc_online::record::{Entry, read_measurements_any, read_record, read_record_measurements};
 use radloc_online::robot::{Link, SimRobot};
 use radloc_online::server::Server;
 use radloc_sim::survey::{NoObserver, PlannerKind, RunSeed, replay};
 
 /// Runs `steps` robot iterations against a recording server, then "crashes"
 /// (drops the server without a word); returns the record's path.
-fn crash_after(dir: &TempDir, s: &radloc_core::Scenario, seed: u64, robot: &mut SimRobot, steps: usize) -> std::path::PathBuf {
+fn crash_after(
+    dir: &TempDir,
+    s: &radloc_core::Scenario,
+    seed: u64,
+    robot: &mut SimRobot,
+    steps: usize,
+) -> std::path::PathBuf {
     let path = dir.join("session.jsonl");
     let mut server = Server::recording(session(s, seed), &path, false).unwrap();
     let mut link = Direct(&mut server);
@@ -20,7 +26,12 @@ fn crash_after(dir: &TempDir, s: &radloc_core::Scenario, seed: u64, robot: &mut 
     path
 }
 
-fn resume_and_finish(s: &radloc_core::Scenario, seed: u64, robot: &mut SimRobot, path: &std::path::Path) -> Server {
+fn resume_and_finish(
+    s: &radloc_core::Scenario,
+    seed: u64,
+    robot: &mut SimRobot,
+    path: &std::path::Path,
+) -> Server {
     let (mut server, _report) = Server::resume(session(s, seed), path, false).unwrap();
     let mut link = Direct(&mut server);
     robot.run(&mut link).unwrap();
@@ -40,7 +51,11 @@ fn a_resumed_session_ends_like_an_uninterrupted_one() {
     // The record holds the whole session; resuming it again (after the
     // stop) rebuilds the same state once more.
     let rec = read_record(&path).unwrap();
-    assert!(rec.entries.iter().any(|(_, e)| matches!(e, Entry::Event(ev) if ev.starts_with("resumed"))));
+    assert!(
+        rec.entries
+            .iter()
+            .any(|(_, e)| matches!(e, Entry::Event(ev) if ev.starts_with("resumed")))
+    );
     let (again, report) = Server::resume(session(&s, seed), &path, false).unwrap();
     assert_same_run(&again.session().survey_run(), &want);
     assert!(report.checked >= want.iterations());
@@ -97,18 +112,30 @@ fn resume_refuses_other_settings() {
     let dir = TempDir::new("mismatch");
     let mut robot = SimRobot::new(&s, &options(1));
     let path = crash_after(&dir, &s, 1, &mut robot, 5);
-    let e = Server::resume(session(&s, 2), &path, false).err().unwrap().to_string();
+    let e = Server::resume(session(&s, 2), &path, false)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("--seed 1"), "{e}");
     let other = scenario(&["planner.a=0.7"]);
-    let e = Server::resume(session(&other, 1), &path, false).err().unwrap().to_string();
+    let e = Server::resume(session(&other, 1), &path, false)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("same --scenario and --set"), "{e}");
     // A new record over an existing one is refused too.
-    let e = Server::recording(session(&s, 1), &path, false).err().unwrap().to_string();
+    let e = Server::recording(session(&s, 1), &path, false)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("--resume"), "{e}");
     // A file that is not a record.
     let junk = dir.join("junk.jsonl");
     std::fs::write(&junk, "{\"in\":\"x\"}\n").unwrap();
-    let e = Server::resume(session(&s, 1), &junk, false).err().unwrap().to_string();
+    let e = Server::resume(session(&s, 1), &junk, false)
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("header"), "{e}");
 }
 
@@ -141,8 +168,19 @@ fn localize_reads_a_record_and_finds_the_same_estimate() {
     let online = server.session().survey_run();
     let ms = read_record_measurements(&path, &s.region).unwrap();
     assert_eq!(json(&ms), json(&online.measurements));
-    assert_eq!(json(&read_measurements_any(&path, &s.region).unwrap()), json(&ms));
-    let off = replay(&s, &ms, RunSeed { seed, run: 0 }, PlannerKind::Systematic, false, &mut NoObserver).unwrap();
+    assert_eq!(
+        json(&read_measurements_any(&path, &s.region).unwrap()),
+        json(&ms)
+    );
+    let off = replay(
+        &s,
+        &ms,
+        RunSeed { seed, run: 0 },
+        PlannerKind::Systematic,
+        false,
+        &mut NoObserver,
+    )
+    .unwrap();
     let (a, b) = (off.records.last().unwrap(), online.records.last().unwrap());
     assert_eq!(json(&a.sources), json(&b.sources));
     assert_eq!(a.expected_count.to_bits(), b.expected_count.to_bits());

@@ -4,11 +4,11 @@
 use crate::common::*;
 use radloc_online::protocol::Reply;
 use radloc_online::robot::{Link, SimRobot, StreamLink, TcpLink};
-use std::io::{BufReader, Read};
-use std::net::TcpStream;
 use radloc_online::server::{End, Server, ServerEvent};
 use radloc_online::session::Session;
+use std::io::{BufReader, Read};
 use std::net::TcpListener;
+use std::net::TcpStream;
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -16,7 +16,11 @@ use std::time::Duration;
 /// the thread (which hands back the session when stopped).
 pub fn spawn_server(
     make: impl FnOnce() -> Server + Send + 'static,
-) -> (String, std::thread::JoinHandle<(End, Session)>, mpsc::Receiver<String>) {
+) -> (
+    String,
+    std::thread::JoinHandle<(End, Session)>,
+    mpsc::Receiver<String>,
+) {
     let listener = TcpListener::bind("127.0.0.1:0").unwrap();
     let addr = listener.local_addr().unwrap().to_string();
     let (tx, rx) = mpsc::channel();
@@ -51,15 +55,25 @@ fn simulated_robot_over_tcp_equals_the_simulated_survey() {
     let w = radloc_sim::summary::Summary::of(
         &want,
         &s.name,
-        &s.sources.iter().map(|x| (x.position.x, x.position.y)).collect::<Vec<_>>(),
+        &s.sources
+            .iter()
+            .map(|x| (x.position.x, x.position.y))
+            .collect::<Vec<_>>(),
     );
     assert_eq!(summary.planner, "online");
     assert_eq!(summary.iterations, w.iterations);
     assert_eq!(json(&summary.estimated_sources), json(&w.estimated_sources));
-    assert_eq!(summary.expected_source_count.to_bits(), w.expected_source_count.to_bits());
+    assert_eq!(
+        summary.expected_source_count.to_bits(),
+        w.expected_source_count.to_bits()
+    );
     assert_eq!(json(&summary.truth), json(&w.truth));
     assert_eq!((summary.completed, summary.capped), (w.completed, w.capped));
-    assert!(want.iterations() > 50, "a real survey: {}", want.iterations());
+    assert!(
+        want.iterations() > 50,
+        "a real survey: {}",
+        want.iterations()
+    );
 }
 
 #[test]
