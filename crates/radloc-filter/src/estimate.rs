@@ -79,6 +79,8 @@ pub fn estimate(ps: &ParticleSet, w: &[Real], valid_variance: Real) -> Estimate 
         mass[r] += wi;
         expected += wi * r as Real;
     }
+    // Σ w = 1 only up to round-off: keep E[r] within 0..r_max.
+    let expected = expected.clamp(0.0, ps.r_max() as Real);
     let (count, count_fallback) = choose_count(&mass, expected);
     // Particles whose weight is below 1e-12 of the subset's largest change
     // the means by less than that relative amount: they are left out.

@@ -2,8 +2,8 @@
 //! a posterior after 120 simulated readings along a lawn-mower line (so the
 //! source counts and weights are realistic): the entropy of the 5
 //! candidates (local planner), the curiosity of the 29 free cells (global
-//! planner, on one thread and over rayon), the navigation grid and one
-//! distance field.
+//! planner, on one thread and over rayon, and the true rates alone, without
+//! the dead time's exponential), the navigation grid and one distance field.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use radloc_core::math::{Point, Real};

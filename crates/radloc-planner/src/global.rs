@@ -31,7 +31,8 @@ use std::collections::BinaryHeap;
 
 /// Curiosity (cps) of every point of `centres`, into `out` (cleared
 /// first): the weighted sd of λ' over the particles. `scratch` holds N
-/// rates. One pass over the particles per point.
+/// rates. One pass over the particles per point
+/// ([`ParticleFilter::detected_rate_spread`]).
 pub fn curiosity(
     filter: &ParticleFilter,
     centres: &[Point],
