@@ -182,11 +182,93 @@ pub fn align_subset(ps: &ParticleSet, members: &[usize], weights: &[Real], refer
             }
         }
         if pass == 0 {
-            let mom = moments(ps, &al, weights);
-            target = mom.mean.iter().map(|&(x, y, _)| (x, y)).collect();
+            target = mean_positions(ps, &al, weights);
         }
     }
     al
+}
+
+/// Pass-1 permutations (to the reference particle) of every particle with
+/// a given source count, valid while the particle set and the reference
+/// are unchanged (between resamplings the set is static).
+#[derive(Debug, Clone, Default)]
+pub struct ReferenceMatch {
+    /// (source count, reference particle, particle-set epoch).
+    pub key: Option<(usize, usize, u64)>,
+    /// `perm[i * k + slot]` for particles i with the key's count.
+    pub perm: Vec<u8>,
+}
+
+/// [`align_subset`] reusing (or filling) the pass-1 matches of `cache`
+/// for the particle set of `epoch`: the same result, with half the work
+/// while the reference particle stays the same.
+pub fn align_subset_cached(
+    ps: &ParticleSet,
+    members: &[usize],
+    weights: &[Real],
+    reference: usize,
+    epoch: u64,
+    cache: &mut ReferenceMatch,
+) -> Alignment {
+    let k = ps.count(reference);
+    let mut al = Alignment {
+        k,
+        members: members.to_vec(),
+        perm: vec![0; members.len() * k],
+    };
+    if k <= 1 {
+        return al;
+    }
+    let key = (k, reference, epoch);
+    let mut src = vec![(0.0, 0.0); k];
+    let mut out = vec![0usize; k];
+    if cache.key != Some(key) {
+        let target = positions(ps, reference, k);
+        cache.perm.clear();
+        cache.perm.resize(ps.len() * k, 0);
+        for i in (0..ps.len()).filter(|&i| ps.count(i) == k) {
+            for (j, s) in src.iter_mut().enumerate() {
+                let q = ps.source(i, j);
+                *s = (q.x, q.y);
+            }
+            match_sources(&src, &target, &mut out);
+            for (slot, &o) in out.iter().enumerate() {
+                cache.perm[i * k + slot] = o as u8;
+            }
+        }
+        cache.key = Some(key);
+    }
+    for (m, &i) in members.iter().enumerate() {
+        for slot in 0..k {
+            al.perm[m * k + slot] = cache.perm[i * k + slot] as usize;
+        }
+    }
+    let target: Vec<(Real, Real)> = mean_positions(ps, &al, weights);
+    for (m, &i) in members.iter().enumerate() {
+        for (j, s) in src.iter_mut().enumerate() {
+            let q = ps.source(i, j);
+            *s = (q.x, q.y);
+        }
+        match_sources(&src, &target, &mut al.perm[m * k..(m + 1) * k]);
+    }
+    al
+}
+
+/// Weighted mean positions of the aligned subset (the pass-2 target).
+fn mean_positions(ps: &ParticleSet, al: &Alignment, weights: &[Real]) -> Vec<(Real, Real)> {
+    let k = al.k;
+    let wsum: Real = weights.iter().sum();
+    let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
+    let mut mean = vec![(0.0, 0.0); k];
+    for (m, &i) in al.members.iter().enumerate() {
+        let w = weights[m] * inv;
+        for (slot, e) in mean.iter_mut().enumerate() {
+            let s = ps.source(i, al.perm[m * k + slot]);
+            e.0 += w * s.x;
+            e.1 += w * s.y;
+        }
+    }
+    mean
 }
 
 /// Weighted means and (biased, weighted) variances of the aligned subset.
@@ -251,6 +333,34 @@ mod tests {
         let mut out = [0; 6];
         match_sources(&src, &reference, &mut out);
         assert_eq!(out, [5, 4, 3, 2, 1, 0]);
+    }
+
+    #[test]
+    fn cached_alignment_is_the_same() {
+        let mut ps = ParticleSet::zeros(9, 3);
+        let s = |x: f64, y: f64| Source { x, y, intensity: 1.0 + x };
+        for i in 0..9 {
+            let d = 0.05 * i as f64;
+            let v = [s(1.0 + d, 1.0), s(5.0, 5.0 - d), s(9.0 - d, 1.0 + d)];
+            let o = match i % 3 {
+                0 => [v[0], v[1], v[2]],
+                1 => [v[2], v[0], v[1]],
+                _ => [v[1], v[2], v[0]],
+            };
+            ps.set_particle(i, 400.0, &o);
+        }
+        let members: Vec<usize> = (0..9).collect();
+        let mut cache = ReferenceMatch::default();
+        for w in [[1.0; 9], [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0]] {
+            let a = align_subset(&ps, &members, &w, 4);
+            let b = align_subset_cached(&ps, &members, &w, 4, 7, &mut cache);
+            assert_eq!(a.perm, b.perm);
+            assert_eq!(cache.key, Some((3, 4, 7)));
+        }
+        // A subset of the members reuses the same cache.
+        let a = align_subset(&ps, &members[2..], &[1.0; 7], 4);
+        let b = align_subset_cached(&ps, &members[2..], &[1.0; 7], 4, 7, &mut cache);
+        assert_eq!(a.perm, b.perm);
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The estimate of the particle set (paper eqs. 11-12, algorithm.md §3.6).
 
-use crate::align::{align_subset, moments};
+use crate::align::{ReferenceMatch, align_subset, align_subset_cached, moments};
 use crate::particles::ParticleSet;
 use radloc_core::math::Real;
 use serde::{Deserialize, Serialize};
@@ -72,6 +72,18 @@ pub fn choose_count(mass: &[Real], expected: Real) -> (usize, bool) {
 
 /// The estimate of `ps` under normalised weights `w`.
 pub fn estimate(ps: &ParticleSet, w: &[Real], valid_variance: Real) -> Estimate {
+    estimate_with(ps, w, valid_variance, None)
+}
+
+/// [`estimate`] reusing the pass-1 alignment of `cache` while the particle
+/// set (its `epoch`) and the reference particle are unchanged: the same
+/// result for less work.
+pub fn estimate_with(
+    ps: &ParticleSet,
+    w: &[Real],
+    valid_variance: Real,
+    cache: Option<(u64, &mut ReferenceMatch)>,
+) -> Estimate {
     let mut mass = vec![0.0; ps.r_max() + 1];
     let mut expected = 0.0;
     for (i, &wi) in w.iter().enumerate() {
@@ -113,7 +125,10 @@ pub fn estimate(ps: &ParticleSet, w: &[Real], valid_variance: Real) -> Estimate 
         .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
         .map(|(m, _)| m)
         .unwrap()];
-    let al = align_subset(ps, &members, &mw, reference);
+    let al = match cache {
+        Some((epoch, c)) => align_subset_cached(ps, &members, &mw, reference, epoch, c),
+        None => align_subset(ps, &members, &mw, reference),
+    };
     let mom = moments(ps, &al, &mw);
     let sources = mom
         .mean

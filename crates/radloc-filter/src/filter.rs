@@ -3,7 +3,8 @@
 //! birth and death. It is independent of how the data were gathered: the
 //! simulator, a CSV replay and a live robot all drive [`ParticleFilter::step`].
 
-use crate::estimate::{Estimate, estimate};
+use crate::align::ReferenceMatch;
+use crate::estimate::{Estimate, estimate, estimate_with};
 use crate::particles::ParticleSet;
 use crate::regularize::{MoveCounts, birth_death, jitter};
 use crate::resample::low_variance;
@@ -77,6 +78,9 @@ pub struct ParticleFilter {
     log_m_sum: Real,
     last: Option<StepInfo>,
     fallbacks: usize,
+    /// Bumped whenever the particles change (resampling).
+    epoch: u64,
+    reference_match: ReferenceMatch,
 }
 
 /// Draws the prior (algorithm.md §3.2) into a new particle set.
@@ -143,6 +147,8 @@ impl ParticleFilter {
             log_m_sum: Real::NEG_INFINITY,
             last: None,
             fallbacks: 0,
+            epoch: 0,
+            reference_match: ReferenceMatch::default(),
         }
     }
 
@@ -296,6 +302,7 @@ impl ParticleFilter {
         );
         ps.sort_by_count();
         self.ps = ps;
+        self.epoch += 1;
         self.log_w.fill(-(n as Real).ln());
         self.w.fill(1.0 / n as Real);
         MoveCounts {
@@ -307,7 +314,12 @@ impl ParticleFilter {
 
     /// The estimate of §3.6 under the current weights.
     pub fn estimate(&mut self) -> Estimate {
-        let e = estimate(&self.ps, &self.w, self.cfg.params.valid_variance);
+        let e = estimate_with(
+            &self.ps,
+            &self.w,
+            self.cfg.params.valid_variance,
+            Some((self.epoch, &mut self.reference_match)),
+        );
         if e.count_fallback {
             self.fallbacks += 1;
         }

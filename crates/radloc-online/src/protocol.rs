@@ -188,7 +188,7 @@ pub struct CommandReply {
     /// region; the command then leads back inside.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub warning: Option<String>,
-    /// E[r], the expected number of sources.
+    /// E\[r\], the expected number of sources.
     pub expected_source_count: Real,
     /// Estimated background (cps).
     pub estimated_background: Real,

@@ -1,15 +1,15 @@
 //! The active planner of the paper (§"Control algorithm"; algorithm.md §5):
-//! the switch ([`switch`](crate::switch)) picks the entropy-based local
-//! planner ([`local`](crate::local)) or the curiosity-based global planner
-//! ([`global`](crate::global)); each gives a criterion f(u) over the
-//! feasible candidate actions ([`safety`](crate::safety)), and the action
+//! the switch ([`switch`]) picks the entropy-based local
+//! planner ([`local`]) or the curiosity-based global planner
+//! ([`global`]); each gives a criterion f(u) over the
+//! feasible candidate actions ([`safety`]), and the action
 //! taken is
 //!
 //! ```text
 //! argmin over feasible u of  a·f(u) + b·g(u)
 //! ```
 //!
-//! with g the obstacle repulsion ([`repulsion`](crate::repulsion)). Ties go
+//! with g the obstacle repulsion ([`repulsion`]). Ties go
 //! to the earlier action of `robot.actions`. When no forward action is
 //! feasible the robot turns in place: towards the steering point in global
 //! mode, towards the nearer opening in local mode.

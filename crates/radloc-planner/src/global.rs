@@ -14,10 +14,15 @@
 //!   is free and unvisited; else the first unvisited cell on the path from
 //!   the free cell nearest the robot to the most curious unvisited cell; if
 //!   there is no path, the unvisited cell whose centre is nearest the robot.
-//! * **Steering** ([`steering_point`]): the sub-goal's centre, unless the
-//!   straight segment to it leaves the free region (an obstacle or a
-//!   concave stretch of the boundary in the way); then the centre of the
-//!   next cell on the A* path to the sub-goal.
+//!   Study options ([`next_best_cell_with`], [`TargetRule`]): aim at the
+//!   cheapest unvisited cell, or at the best curiosity per path cost, and
+//!   drop the curiosity term of the cost.
+//! * **Steering** ([`steering_point`], algorithm.md's rule): the sub-goal's
+//!   centre, unless the straight segment to it leaves the free region (an
+//!   obstacle or a concave stretch of the boundary in the way); then the
+//!   centre of the next cell on the A* path to the sub-goal. The
+//!   [`ActivePlanner`](crate::active::ActivePlanner) uses a look-ahead
+//!   on a fine grid instead by default ([`navigation`](crate::navigation)).
 //!
 //! How long a sub-goal is kept is the [`ActivePlanner`](crate::active::ActivePlanner)'s
 //! business.

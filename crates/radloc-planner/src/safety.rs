@@ -3,7 +3,7 @@
 //!
 //! An action (v, ω) is *feasible* at a pose when its exact arc over Δt,
 //! sampled every `planner.path_check_step` metres (see
-//! [`arc_points`](crate::kinematics::arc_points)), stays in the free region:
+//! [`arc_points`]), stays in the free region:
 //! inside the closed outer boundary and off every closed obstacle
 //! ([`Region::path_is_free`]: each chord between consecutive samples is
 //! checked, so a sampled arc never cuts a corner of the region between two
