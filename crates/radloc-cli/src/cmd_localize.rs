@@ -26,13 +26,23 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let scenario = a.scenario.load()?;
     let ms = read_measurements(&a.measurements)?;
     let out = a.run.out_dir()?;
-    let seed = RunSeed { seed: a.run.seed, run: 0 };
+    let seed = RunSeed {
+        seed: a.run.seed,
+        run: 0,
+    };
     let mut obs = a.figures.observer(&scenario, out.is_some(), false)?;
     let observer: &mut dyn radloc_sim::survey::SurveyObserver = match obs.as_mut() {
         Some(o) => o,
         None => &mut NoObserver,
     };
-    let run = replay(&scenario, &ms, seed, PlannerKind::Systematic, false, observer)?;
+    let run = replay(
+        &scenario,
+        &ms,
+        seed,
+        PlannerKind::Systematic,
+        false,
+        observer,
+    )?;
     let mut s = summary_of(&run, &scenario);
     s.planner = "localize".into();
     if let Some(dir) = &out {

@@ -66,7 +66,11 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     let scenario = a.scenario.load()?;
     let out = a.run.out_dir()?;
-    let session = Session::new(&scenario, a.run.seed, Box::new(ActivePlanner::new()));
+    let session = Session::new(
+        &scenario,
+        a.run.seed,
+        Box::new(ActivePlanner::from_params(&scenario.planner)),
+    );
     let server = match (&a.record, &a.resume) {
         (Some(p), _) => Server::recording(session, p, a.fsync)?,
         (None, Some(p)) => {

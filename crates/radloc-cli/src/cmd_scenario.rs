@@ -42,11 +42,27 @@ pub fn run(a: Args) -> Result<ExitCode> {
         if !s.description.is_empty() {
             println!("           {}", s.description);
         }
-        println!("area       {:.1} m² inside the boundary, {:.1} m² free", s.region.area(), s.region.free_area());
+        println!(
+            "area       {:.1} m² inside the boundary, {:.1} m² free",
+            s.region.area(),
+            s.region.free_area()
+        );
         println!("boundary   {} vertices", s.region.boundary().len());
         let oa: Vec<String> = obstacle_areas.iter().map(|a| format!("{a:.2}")).collect();
-        println!("obstacles  {} ({} m²)", obstacle_areas.len(), if oa.is_empty() { "-".into() } else { oa.join(", ") });
-        println!("cells      {} free at {} m", cells.len(), s.survey.cell_size);
+        println!(
+            "obstacles  {} ({} m²)",
+            obstacle_areas.len(),
+            if oa.is_empty() {
+                "-".into()
+            } else {
+                oa.join(", ")
+            }
+        );
+        println!(
+            "cells      {} free at {} m",
+            cells.len(),
+            s.survey.cell_size
+        );
         if s.sources.is_empty() {
             println!("sources    none given");
         } else {
@@ -58,7 +74,10 @@ pub fn run(a: Args) -> Result<ExitCode> {
                     t.position.x,
                     t.position.y,
                     t.intensity,
-                    t.nuclide.as_deref().map(|n| format!("  {n}")).unwrap_or_default()
+                    t.nuclide
+                        .as_deref()
+                        .map(|n| format!("  {n}"))
+                        .unwrap_or_default()
                 );
             }
         }

@@ -43,7 +43,11 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     pub no_source_runs: Option<usize>,
     /// Planners to compare, comma-separated.
-    #[arg(long, value_delimiter = ',', default_value = "active,systematic,systematic-reversed")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "active,systematic,systematic-reversed"
+    )]
     pub planners: Vec<String>,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
@@ -79,9 +83,17 @@ pub struct MergeArgs {
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
-    let (k, n) = s.split_once('/').context("--shard: expected K/N, e.g. 1/4")?;
-    let k: usize = k.trim().parse().with_context(|| format!("--shard {s}: K is not a number"))?;
-    let n: usize = n.trim().parse().with_context(|| format!("--shard {s}: N is not a number"))?;
+    let (k, n) = s
+        .split_once('/')
+        .context("--shard: expected K/N, e.g. 1/4")?;
+    let k: usize = k
+        .trim()
+        .parse()
+        .with_context(|| format!("--shard {s}: K is not a number"))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .with_context(|| format!("--shard {s}: N is not a number"))?;
     if n == 0 || k == 0 || k > n {
         bail!("--shard {s}: need 1 <= K <= N");
     }
@@ -89,8 +101,7 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
 }
 
 pub fn planner_factory(map: &Map) -> Box<dyn radloc_planner::Planner> {
-    let _ = map;
-    Box::new(ActivePlanner::new())
+    Box::new(ActivePlanner::from_params(&map.planner))
 }
 
 fn write_outputs(dir: &Path, report: &StudyReport, table: &str) -> Result<()> {
@@ -105,7 +116,11 @@ fn write_outputs(dir: &Path, report: &StudyReport, table: &str) -> Result<()> {
 fn title(spec: &StudySpec) -> String {
     format!(
         "radloc study: {} (seed {}, {} active runs, {} per systematic order, {} per no-source series)",
-        if spec.scenario.is_empty() { "scenario" } else { &spec.scenario },
+        if spec.scenario.is_empty() {
+            "scenario"
+        } else {
+            &spec.scenario
+        },
         spec.seed,
         spec.runs,
         spec.systematic_runs,
@@ -153,7 +168,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
     }
     let (dir, spec, scenario) = match &a.resume {
         Some(dir) => {
-            let spec = read_spec(dir).with_context(|| format!("cannot resume the study in {}", dir.display()))?;
+            let spec = read_spec(dir)
+                .with_context(|| format!("cannot resume the study in {}", dir.display()))?;
             let scenario = Scenario::load(
                 (!spec.scenario_path().is_empty()).then(|| Path::new(spec.scenario_path())),
                 &spec.overrides,
@@ -202,14 +218,20 @@ pub fn run(a: Args) -> Result<ExitCode> {
         None => None,
     };
     let todo = pending(&jobs, &done);
-    let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
     if threads == 0 {
         bail!("--threads must be at least 1");
     }
     let bar = ProgressBar::new(jobs.len() as u64);
     bar.set_style(
-        ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}")
-            .expect("valid template"),
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}",
+        )
+        .expect("valid template"),
     );
     bar.set_position(done.len() as u64);
     let t0 = Instant::now();
@@ -251,7 +273,10 @@ fn merge(m: MergeArgs, scenario_args: &ScenarioArgs) -> Result<ExitCode> {
         if let Some(prev) = &spec
             && prev != &s
         {
-            bail!("{}: this shard belongs to another study (its settings differ)", d.display());
+            bail!(
+                "{}: this shard belongs to another study (its settings differ)",
+                d.display()
+            );
         }
         spec = Some(s);
         records.extend(read_runs(&d.join("runs.jsonl"))?);
@@ -296,5 +321,16 @@ fn merge(m: MergeArgs, scenario_args: &ScenarioArgs) -> Result<ExitCode> {
         .filter_map(|t| serde_json::from_str::<StudyReport>(&t).ok())
         .map(|r| r.wall_time_s)
         .fold(0.0, f64::max);
-    finish(&spec, &scenario, None, &records, jobs.len(), wall, 1, records.len(), m.out.as_deref(), m.json)
+    finish(
+        &spec,
+        &scenario,
+        None,
+        &records,
+        jobs.len(),
+        wall,
+        1,
+        records.len(),
+        m.out.as_deref(),
+        m.json,
+    )
 }

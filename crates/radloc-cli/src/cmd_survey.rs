@@ -5,7 +5,9 @@ use crate::figures::draw_survey;
 use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::{Result, bail};
 use radloc_planner::active::ActivePlanner;
-use radloc_sim::survey::{ActiveOptions, NoObserver, PlannerKind, RunSeed, run_active, run_systematic};
+use radloc_sim::survey::{
+    ActiveOptions, NoObserver, PlannerKind, RunSeed, run_active, run_systematic,
+};
 use std::process::ExitCode;
 
 #[derive(clap::Args, Debug)]
@@ -37,7 +39,10 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     let out = a.run.out_dir()?;
-    let seed = RunSeed { seed: a.run.seed, run: 0 };
+    let seed = RunSeed {
+        seed: a.run.seed,
+        run: 0,
+    };
     let mut obs = a.figures.observer(&scenario, out.is_some(), a.no_sources)?;
     let observer: &mut dyn radloc_sim::survey::SurveyObserver = match obs.as_mut() {
         Some(o) => o,
@@ -50,7 +55,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 no_sources: a.no_sources,
                 start_vertex: a.start,
             };
-            let planner = Box::new(ActivePlanner::new());
+            let planner = Box::new(ActivePlanner::from_params(&scenario.planner));
             run_active(&scenario, &opts, planner, observer)?
         }
         PlannerKind::Systematic | PlannerKind::SystematicReversed => run_systematic(

@@ -3,14 +3,14 @@
 //! between the engine's observers and the drawing library.
 
 use anyhow::{Context, Result};
-use radloc_core::math::{Point, Real};
 use radloc_core::Scenario;
+use radloc_core::math::{Point, Real};
 use radloc_filter::resample::low_variance;
 use radloc_plot::{
-    CellSquare, ErrorSeries, Estimate, FalsePositiveMeasure, FigureImage, FigureOptions, GifOptions,
-    GridField, LabelledPoint, MapData, PlannerStudy, ProgressData, Report, ReportFigure, SnapshotData,
-    StudyData, draw_error_pattern, draw_iteration_histogram, draw_map, draw_progress, draw_snapshot,
-    write_gif,
+    CellSquare, ErrorSeries, Estimate, FalsePositiveMeasure, FigureImage, FigureOptions,
+    GifOptions, GridField, LabelledPoint, MapData, PlannerStudy, ProgressData, Report,
+    ReportFigure, SnapshotData, StudyData, draw_error_pattern, draw_iteration_histogram, draw_map,
+    draw_progress, draw_snapshot, write_gif,
 };
 use radloc_sim::study::RunRecord;
 use radloc_sim::summary::Summary;
@@ -43,9 +43,9 @@ impl SnapshotSpec {
             if part.eq_ignore_ascii_case("final") || part.eq_ignore_ascii_case("last") {
                 out.final_one = true;
             } else {
-                let k: usize = part
-                    .parse()
-                    .with_context(|| format!("--snapshots: {part:?} is neither an iteration number nor `final`"))?;
+                let k: usize = part.parse().with_context(|| {
+                    format!("--snapshots: {part:?} is neither an iteration number nor `final`")
+                })?;
                 if k == 0 {
                     anyhow::bail!("--snapshots: iterations are numbered from 1");
                 }
@@ -71,7 +71,12 @@ pub struct FigureObserver {
 }
 
 impl FigureObserver {
-    pub fn new(scenario: &Scenario, spec: SnapshotSpec, gif_every: Option<usize>, no_sources: bool) -> Self {
+    pub fn new(
+        scenario: &Scenario,
+        spec: SnapshotSpec,
+        gif_every: Option<usize>,
+        no_sources: bool,
+    ) -> Self {
         let truth = if no_sources {
             Vec::new()
         } else {
@@ -107,7 +112,10 @@ impl FigureObserver {
         let mut idx = Vec::new();
         for j in 0..ny {
             for i in 0..nx {
-                let p = Point::new(min.x + (i as Real + 0.5) * cell, min.y + (j as Real + 0.5) * cell);
+                let p = Point::new(
+                    min.x + (i as Real + 0.5) * cell,
+                    min.y + (j as Real + 0.5) * cell,
+                );
                 if region.is_free(p) {
                     pts.push(p);
                     idx.push(j * nx + i);
@@ -167,7 +175,8 @@ impl SurveyObserver for FigureObserver {
     fn on_iteration(&mut self, view: &IterationView<'_>) {
         let t0 = Instant::now();
         let it = view.record.iteration;
-        let wanted = self.spec.iterations.binary_search(&it).is_ok() || (self.spec.final_one && view.last);
+        let wanted =
+            self.spec.iterations.binary_search(&it).is_ok() || (self.spec.final_one && view.last);
         if wanted {
             let s = self.snapshot(view, HEATMAP_CELLS);
             self.snapshots.push(s);
@@ -183,7 +192,9 @@ impl SurveyObserver for FigureObserver {
 }
 
 fn caption_of(path: &Path) -> String {
-    path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
+    path.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default()
 }
 
 /// Draws every per-survey figure into `dir`; returns the files written and
@@ -209,14 +220,20 @@ pub fn draw_survey(
     }
     map.start = run.records.first().map(|r| r.pose);
     map.trajectory = run.records.iter().map(|r| r.pose.position()).collect();
-    map.title = Some(format!("{}: {} survey, {} samples", scenario.name, run.planner.as_str(), run.records.len()));
+    map.title = Some(format!(
+        "{}: {} survey, {} samples",
+        scenario.name,
+        run.planner.as_str(),
+        run.records.len()
+    ));
     let written = draw_map(&map, &dir.join("map"), &opts).context("cannot draw the map")?;
     report_figs.push(("Map: the region, its free cells shaded by samples taken (visited ones framed), the trajectory and the sources".to_string(), written[0].clone()));
     files.extend(written);
     // Snapshots.
     for s in &obs.snapshots {
         let stem = dir.join(format!("snapshot-{:03}", s.iteration));
-        let written = draw_snapshot(s, &stem, &opts).with_context(|| format!("cannot draw {}", stem.display()))?;
+        let written = draw_snapshot(s, &stem, &opts)
+            .with_context(|| format!("cannot draw {}", stem.display()))?;
         report_figs.push((format!("Iteration {}: posterior mean count rate, particles' source hypotheses, estimates (filled: valid) with their 1.5 m circles", s.iteration), written[0].clone()));
         files.extend(written);
     }
@@ -227,8 +244,15 @@ pub fn draw_survey(
         true_source_count: with_truth.then_some(run.truth_labels.len()),
         errors: Vec::new(),
         error_threshold: Some(radloc_sim::metrics::LOCALIZATION_RADIUS),
-        modes: run.records.iter().map(|r| r.mode.as_str().to_string()).collect(),
-        title: Some(format!("{} survey: E[r] and localization error", run.planner.as_str())),
+        modes: run
+            .records
+            .iter()
+            .map(|r| r.mode.as_str().to_string())
+            .collect(),
+        title: Some(format!(
+            "{} survey: E[r] and localization error",
+            run.planner.as_str()
+        )),
     };
     if with_truth {
         for (j, label) in run.truth_labels.iter().enumerate() {
@@ -238,25 +262,44 @@ pub fn draw_survey(
             });
         }
     }
-    let written = draw_progress(&prog, &dir.join("progress"), &opts).context("cannot draw the progress figure")?;
-    report_figs.push(("Progress: E[r], each source's localization error and the planner mode against iteration".to_string(), written[0].clone()));
+    let written = draw_progress(&prog, &dir.join("progress"), &opts)
+        .context("cannot draw the progress figure")?;
+    report_figs.push((
+        "Progress: E[r], each source's localization error and the planner mode against iteration"
+            .to_string(),
+        written[0].clone(),
+    ));
     files.extend(written);
     let draw_time = t0.elapsed().as_secs_f64() + obs.time_s;
     // GIF.
     if !obs.gif_frames.is_empty() {
-        let p = write_gif(&obs.gif_frames, &dir.join("survey.gif"), &GifOptions::default())
-            .context("cannot write survey.gif")?;
+        let p = write_gif(
+            &obs.gif_frames,
+            &dir.join("survey.gif"),
+            &GifOptions::default(),
+        )
+        .context("cannot write survey.gif")?;
         files.push(p);
     }
     // Report.
-    let mut report = Report::new(format!("radloc: {} survey on {}", run.planner.as_str(), scenario.name))
-        .with_intro(format!(
-            "Seed {}. {} iterations{}. E[r] = {:.3} at the end.",
-            summary.seed,
-            summary.iterations,
-            if summary.capped { ", capped" } else if summary.completed { ", every cell visited" } else { "" },
-            summary.expected_source_count
-        ));
+    let mut report = Report::new(format!(
+        "radloc: {} survey on {}",
+        run.planner.as_str(),
+        scenario.name
+    ))
+    .with_intro(format!(
+        "Seed {}. {} iterations{}. E[r] = {:.3} at the end.",
+        summary.seed,
+        summary.iterations,
+        if summary.capped {
+            ", capped"
+        } else if summary.completed {
+            ", every cell visited"
+        } else {
+            ""
+        },
+        summary.expected_source_count
+    ));
     let mut rows = Vec::new();
     for (k, e) in summary.estimated_sources.iter().enumerate() {
         rows.push(vec![
@@ -275,7 +318,9 @@ pub fn draw_survey(
                 format!("{:.2}", t.x),
                 format!("{:.2}", t.y),
                 String::new(),
-                t.error_m.map(|e| format!("error {e:.2} m")).unwrap_or_else(|| "not localized at the end".into()),
+                t.error_m
+                    .map(|e| format!("error {e:.2} m"))
+                    .unwrap_or_else(|| "not localized at the end".into()),
                 t.first_localized_iteration
                     .map(|i| format!("first localized at {i}"))
                     .unwrap_or_else(|| "never localized".into()),
@@ -283,10 +328,17 @@ pub fn draw_survey(
         }
     }
     report = report.with_summary(
-        ["", "x (m)", "y (m)", "intensity (cps at 1 m)", "var x / var y (m²)", "state"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
+        [
+            "",
+            "x (m)",
+            "y (m)",
+            "intensity (cps at 1 m)",
+            "var x / var y (m²)",
+            "state",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect(),
         rows,
     );
     for (caption, path) in report_figs {
@@ -296,7 +348,10 @@ pub fn draw_survey(
         }
         report = report.with_figure(f);
     }
-    if let Some(gif) = files.iter().find(|p| p.extension().is_some_and(|e| e == "gif")) {
+    if let Some(gif) = files
+        .iter()
+        .find(|p| p.extension().is_some_and(|e| e == "gif"))
+    {
         report = report.with_figure(ReportFigure::from_file("Animation of the survey", gif)?);
     }
     report = report.with_parameters(toml::to_string(&scenario.raw).unwrap_or_default());
@@ -329,11 +384,22 @@ pub fn draw_study(dir: &Path, records: &[RunRecord], table_md: &str) -> Result<V
         for t in 0..len {
             let alive: Vec<&&RunRecord> = rs.iter().filter(|r| r.iterations > t).collect();
             for (j, e) in mean_errors.iter_mut().enumerate() {
-                let v: Vec<Real> = alive.iter().filter_map(|r| r.errors_by_iteration[t][j]).collect();
-                e.values.push((!v.is_empty()).then(|| v.iter().sum::<Real>() / v.len() as Real));
+                let v: Vec<Real> = alive
+                    .iter()
+                    .filter_map(|r| r.errors_by_iteration[t][j])
+                    .collect();
+                e.values
+                    .push((!v.is_empty()).then(|| v.iter().sum::<Real>() / v.len() as Real));
             }
-            let with_fp = alive.iter().filter(|r| r.false_positives_by_iteration[t] > 0).count();
-            fps.push(if alive.is_empty() { 0.0 } else { 100.0 * with_fp as Real / alive.len() as Real });
+            let with_fp = alive
+                .iter()
+                .filter(|r| r.false_positives_by_iteration[t] > 0)
+                .count();
+            fps.push(if alive.is_empty() {
+                0.0
+            } else {
+                100.0 * with_fp as Real / alive.len() as Real
+            });
         }
         planners.push(PlannerStudy {
             planner: s.planner.as_str().into(),
@@ -346,16 +412,33 @@ pub fn draw_study(dir: &Path, records: &[RunRecord], table_md: &str) -> Result<V
     let data = StudyData {
         planners,
         false_positive_measure: FalsePositiveMeasure::Share,
-        title: Some("Localization error pattern (mean over runs localizing the source) and false positives".into()),
+        title: Some(
+            "Localization error pattern (mean over runs localizing the source) and false positives"
+                .into(),
+        ),
         histogram_title: Some("Total iterations per run".into()),
     };
     let mut files = draw_error_pattern(&data, &dir.join("error-pattern"), &opts)?;
-    files.extend(draw_iteration_histogram(&data, &dir.join("iterations"), &opts)?);
+    files.extend(draw_iteration_histogram(
+        &data,
+        &dir.join("iterations"),
+        &opts,
+    )?);
     let (header, rows) = markdown_table(table_md);
     let mut report = Report::new("radloc study")
-        .with_intro(table_md.lines().next().unwrap_or("").trim_start_matches("# ").to_string())
+        .with_intro(
+            table_md
+                .lines()
+                .next()
+                .unwrap_or("")
+                .trim_start_matches("# ")
+                .to_string(),
+        )
         .with_summary(header, rows);
-    for f in files.iter().filter(|p| p.extension().is_some_and(|e| e == "png")) {
+    for f in files
+        .iter()
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+    {
         report = report.with_figure(ReportFigure {
             caption: caption_of(f),
             image: FigureImage::Png(std::fs::read(f)?),
@@ -368,9 +451,16 @@ pub fn draw_study(dir: &Path, records: &[RunRecord], table_md: &str) -> Result<V
 /// The first pipe table of a markdown text: (header, rows).
 pub fn markdown_table(md: &str) -> (Vec<String>, Vec<Vec<String>>) {
     let cells = |l: &str| -> Vec<String> {
-        l.trim().trim_matches('|').split('|').map(|c| c.trim().to_string()).collect()
+        l.trim()
+            .trim_matches('|')
+            .split('|')
+            .map(|c| c.trim().to_string())
+            .collect()
     };
-    let lines: Vec<&str> = md.lines().filter(|l| l.trim_start().starts_with('|')).collect();
+    let lines: Vec<&str> = md
+        .lines()
+        .filter(|l| l.trim_start().starts_with('|'))
+        .collect();
     if lines.is_empty() {
         return (Vec::new(), Vec::new());
     }

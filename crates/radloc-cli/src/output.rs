@@ -9,18 +9,28 @@ use radloc_sim::survey::SurveyRun;
 use std::path::Path;
 
 pub fn summary_of(run: &SurveyRun, scenario: &Scenario) -> Summary {
-    let pos: Vec<(f64, f64)> = scenario.sources.iter().map(|s| (s.position.x, s.position.y)).collect();
+    let pos: Vec<(f64, f64)> = scenario
+        .sources
+        .iter()
+        .map(|s| (s.position.x, s.position.y))
+        .collect();
     Summary::of(run, &scenario.name, &pos)
 }
 
 /// Writes summary.json (and measurements.csv when `with_measurements`).
-pub fn write_files(dir: &Path, s: &Summary, run: &SurveyRun, with_measurements: bool) -> Result<()> {
+pub fn write_files(
+    dir: &Path,
+    s: &Summary,
+    run: &SurveyRun,
+    with_measurements: bool,
+) -> Result<()> {
     let p = dir.join("summary.json");
     std::fs::write(&p, serde_json::to_string_pretty(s)? + "\n")
         .with_context(|| format!("cannot write {}", p.display()))?;
     if with_measurements {
         let p = dir.join("measurements.csv");
-        write_measurements(&p, &run.measurements).with_context(|| format!("cannot write {}", p.display()))?;
+        write_measurements(&p, &run.measurements)
+            .with_context(|| format!("cannot write {}", p.display()))?;
     }
     Ok(())
 }
@@ -38,11 +48,18 @@ pub fn print_summary(s: &Summary) {
     } else {
         "all measurements used"
     };
-    println!("{} survey on {}, seed {}: {} iterations, {}", s.planner, s.scenario, s.seed, s.iterations, state);
+    println!(
+        "{} survey on {}, seed {}: {} iterations, {}",
+        s.planner, s.scenario, s.seed, s.iterations, state
+    );
     if let Some(v) = s.start_vertex {
         println!("start      boundary vertex {v}");
     }
-    let modes: Vec<String> = s.modes.iter().map(|m| format!("{} {}", m.mode, m.iterations)).collect();
+    let modes: Vec<String> = s
+        .modes
+        .iter()
+        .map(|m| format!("{} {}", m.mode, m.iterations))
+        .collect();
     println!("modes      {}", modes.join(", "));
     println!("cells      {}/{} visited", s.visited_cells, s.free_cells);
     println!(
@@ -72,10 +89,16 @@ pub fn print_summary(s: &Summary) {
                 t.x,
                 t.y,
                 if t.localized { "yes" } else { "no" },
-                t.error_m.map(|e| format!("{e:.2} m")).unwrap_or_else(|| "-".into()),
+                t.error_m
+                    .map(|e| format!("{e:.2} m"))
+                    .unwrap_or_else(|| "-".into()),
                 fmt_opt(t.first_localized_iteration),
                 100.0 * t.localized_fraction,
-                if !t.localized && t.ever_localized { "  (localized earlier, lost)" } else { "" }
+                if !t.localized && t.ever_localized {
+                    "  (localized earlier, lost)"
+                } else {
+                    ""
+                }
             );
         }
         println!(
@@ -85,10 +108,16 @@ pub fn print_summary(s: &Summary) {
             100.0 * s.false_positive_rate
         );
     } else {
-        println!("           false positives at the end: {}", s.false_positives);
+        println!(
+            "           false positives at the end: {}",
+            s.false_positives
+        );
     }
     if s.safety_violations > 0 {
-        println!("WARNING    {} steps left the free region", s.safety_violations);
+        println!(
+            "WARNING    {} steps left the free region",
+            s.safety_violations
+        );
     }
 }
 
@@ -111,13 +140,23 @@ pub struct FigureArgs {
 
 impl FigureArgs {
     /// The figure observer, when figures are to be drawn.
-    pub fn observer(&self, scenario: &Scenario, has_out: bool, no_sources: bool) -> Result<Option<FigureObserver>> {
+    pub fn observer(
+        &self,
+        scenario: &Scenario,
+        has_out: bool,
+        no_sources: bool,
+    ) -> Result<Option<FigureObserver>> {
         let spec = SnapshotSpec::parse(&self.snapshots)?;
         if self.animate_every == 0 {
             anyhow::bail!("--animate-every must be at least 1");
         }
         Ok((has_out && !self.no_figures).then(|| {
-            FigureObserver::new(scenario, spec, self.animate.then_some(self.animate_every), no_sources)
+            FigureObserver::new(
+                scenario,
+                spec,
+                self.animate.then_some(self.animate_every),
+                no_sources,
+            )
         }))
     }
 }

@@ -68,28 +68,43 @@ fn builtin_scenario_described() {
 fn malformed_toml() {
     let d = tmp("malformed");
     let f = scenario_file(&d, "[region]\nboundary = [[0,0],[12,0],\n");
-    fails_with(&radloc(&["scenario", "--scenario", &f]), &[&f, ":2:", "unclosed array"]);
+    fails_with(
+        &radloc(&["scenario", "--scenario", &f]),
+        &[&f, ":2:", "unclosed array"],
+    );
 }
 
 #[test]
 fn unknown_key() {
     let d = tmp("unknown");
     let f = scenario_file(&d, &format!("{SQUARE}[filter]\nparticle = 10\n"));
-    fails_with(&radloc(&["scenario", "--scenario", &f]), &[&f, ":4:", "particle"]);
-    fails_with(&radloc(&["scenario", "--set", "planner.nope=1"]), &["--set", "nope"]);
+    fails_with(
+        &radloc(&["scenario", "--scenario", &f]),
+        &[&f, ":4:", "particle"],
+    );
+    fails_with(
+        &radloc(&["scenario", "--set", "planner.nope=1"]),
+        &["--set", "nope"],
+    );
 }
 
 #[test]
 fn self_intersecting_boundary() {
     let d = tmp("bowtie");
     let f = scenario_file(&d, "[region]\nboundary = [[0,0],[10,10],[10,0],[0,10]]\n");
-    fails_with(&radloc(&["scenario", "--scenario", &f]), &[&f, "boundary", "not simple"]);
+    fails_with(
+        &radloc(&["scenario", "--scenario", &f]),
+        &[&f, "boundary", "not simple"],
+    );
 }
 
 #[test]
 fn obstacle_outside_boundary() {
     let d = tmp("outside");
-    let f = scenario_file(&d, &format!("{SQUARE}obstacles = [[[11,11],[14,11],[14,14],[11,14]]]\n"));
+    let f = scenario_file(
+        &d,
+        &format!("{SQUARE}obstacles = [[[11,11],[14,11],[14,14],[11,14]]]\n"),
+    );
     fails_with(&radloc(&["survey", "--scenario", &f]), &[&f, "obstacle 0"]);
 }
 
@@ -97,8 +112,14 @@ fn obstacle_outside_boundary() {
 fn negative_rate() {
     let d = tmp("negative");
     let f = scenario_file(&d, &format!("{SQUARE}[background]\nrate = -500.0\n"));
-    fails_with(&radloc(&["scenario", "--scenario", &f]), &[&f, "background.rate"]);
-    let f = scenario_file(&d, &format!("{SQUARE}[[sources]]\nposition = [5, 5]\nintensity = -10.0\n"));
+    fails_with(
+        &radloc(&["scenario", "--scenario", &f]),
+        &[&f, "background.rate"],
+    );
+    let f = scenario_file(
+        &d,
+        &format!("{SQUARE}[[sources]]\nposition = [5, 5]\nintensity = -10.0\n"),
+    );
     fails_with(&radloc(&["scenario", "--scenario", &f]), &[&f, "intensity"]);
 }
 
@@ -119,20 +140,38 @@ fn csv_missing_column() {
 
 #[test]
 fn csv_non_numeric_nan_negative() {
-    csv_error("csv-num", "t,x,y,cps\n0,1,2,500\n1,1,2,lots\n", &[":3:", "not a number"]);
+    csv_error(
+        "csv-num",
+        "t,x,y,cps\n0,1,2,500\n1,1,2,lots\n",
+        &[":3:", "not a number"],
+    );
     csv_error("csv-nan", "t,x,y,cps\n0,1,2,NaN\n", &[":2:", "not finite"]);
-    csv_error("csv-neg", "t,x,y,cps\n0,1,2,500\n1,1,2,-7\n", &[":3:", "negative"]);
+    csv_error(
+        "csv-neg",
+        "t,x,y,cps\n0,1,2,500\n1,1,2,-7\n",
+        &[":3:", "negative"],
+    );
 }
 
 #[test]
 fn csv_out_of_time_order() {
-    csv_error("csv-order", "t,x,y,cps\n0,1,2,500\n5,1,2,500\n4,1,2,500\n", &[":4:", "time order"]);
+    csv_error(
+        "csv-order",
+        "t,x,y,cps\n0,1,2,500\n5,1,2,500\n4,1,2,500\n",
+        &[":4:", "time order"],
+    );
 }
 
 #[test]
 fn missing_files_are_named() {
-    fails_with(&radloc(&["scenario", "--scenario", "/nonexistent/site.toml"]), &["/nonexistent/site.toml"]);
-    fails_with(&radloc(&["localize", "--measurements", "/nonexistent/m.csv"]), &["/nonexistent/m.csv"]);
+    fails_with(
+        &radloc(&["scenario", "--scenario", "/nonexistent/site.toml"]),
+        &["/nonexistent/site.toml"],
+    );
+    fails_with(
+        &radloc(&["localize", "--measurements", "/nonexistent/m.csv"]),
+        &["/nonexistent/m.csv"],
+    );
 }
 
 #[test]
@@ -142,16 +181,51 @@ fn localize_reproduces_the_survey_estimate() {
     let o = out_dir.display().to_string();
     let set = ["--set", "filter.particles=2000"];
     for planner in ["systematic", "active"] {
-        let out = radloc(&["survey", "--planner", planner, "--seed", "5", "--out", &o, "--no-figures", set[0], set[1]]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = radloc(&[
+            "survey",
+            "--planner",
+            planner,
+            "--seed",
+            "5",
+            "--out",
+            &o,
+            "--no-figures",
+            set[0],
+            set[1],
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let survey: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap()).unwrap();
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+                .unwrap();
         let csv = out_dir.join("measurements.csv").display().to_string();
-        let out = radloc(&["localize", "--measurements", &csv, "--seed", "5", "--json", set[0], set[1]]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = radloc(&[
+            "localize",
+            "--measurements",
+            &csv,
+            "--seed",
+            "5",
+            "--json",
+            set[0],
+            set[1],
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let loc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        assert_eq!(survey["estimated_sources"], loc["estimated_sources"], "{planner}");
-        assert_eq!(survey["expected_source_count"], loc["expected_source_count"], "{planner}");
+        assert_eq!(
+            survey["estimated_sources"], loc["estimated_sources"],
+            "{planner}"
+        );
+        assert_eq!(
+            survey["expected_source_count"], loc["expected_source_count"],
+            "{planner}"
+        );
         assert_eq!(survey["iterations"], loc["iterations"]);
         assert!(!survey["estimated_sources"].as_array().unwrap().is_empty());
     }

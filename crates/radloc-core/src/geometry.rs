@@ -12,11 +12,10 @@
 //!   an obstacle's edge is not free, a point on the outer edge is.
 
 use crate::math::{EPS_GEOM, Point, Real};
-use geo::{
-    Area, BoundingRect, Centroid, CoordinatePosition, Distance, Euclidean, Intersects,
-    Validation,
-};
 use geo::coordinate_position::CoordPos;
+use geo::{
+    Area, BoundingRect, Centroid, CoordinatePosition, Distance, Euclidean, Intersects, Validation,
+};
 use geo::{Coord, LineString, Polygon};
 use thiserror::Error;
 
@@ -75,7 +74,8 @@ fn signed_area(ring: &[Point]) -> Real {
 }
 
 fn is_degenerate_line(ring: &[Point]) -> bool {
-    ring.windows(3).all(|w| orient(w[0], w[1], w[2]).abs() <= 1e-12)
+    ring.windows(3)
+        .all(|w| orient(w[0], w[1], w[2]).abs() <= 1e-12)
 }
 
 fn line_string(ring: &[Point]) -> LineString<Real> {
@@ -133,9 +133,10 @@ impl Region {
         for (i, o) in obstacles.iter().enumerate() {
             let (ring, poly) = check_ring(o, &format!("obstacle {i}"))?;
             let outer_ring = outer.exterior();
-            let strictly_inside = ring.iter().all(|p| {
-                outer.coordinate_position(&Coord { x: p.x, y: p.y }) == CoordPos::Inside
-            }) && !poly.exterior().intersects(outer_ring);
+            let strictly_inside = ring
+                .iter()
+                .all(|p| outer.coordinate_position(&Coord { x: p.x, y: p.y }) == CoordPos::Inside)
+                && !poly.exterior().intersects(outer_ring);
             if !strictly_inside {
                 return Err(GeometryError::ObstacleOutside { index: i });
             }
@@ -147,7 +148,9 @@ impl Region {
             obs.push(ring);
             holes.push(poly);
         }
-        let rect = outer.bounding_rect().expect("a valid polygon has a bounding box");
+        let rect = outer
+            .bounding_rect()
+            .expect("a valid polygon has a bounding box");
         let outer_ring = outer.exterior().clone();
         let hole_rings = holes.iter().map(|h| h.exterior().clone()).collect();
         Ok(Self {
@@ -425,9 +428,15 @@ mod tests {
     #[test]
     fn closed_boundary_open_obstacle_semantics() {
         let r = Region::new(&square(0.0, 0.0, 10.0), &[square(4.0, 4.0, 2.0)]).unwrap();
-        assert!(r.in_boundary(Point::new(0.0, 5.0)), "edge of the boundary is inside");
+        assert!(
+            r.in_boundary(Point::new(0.0, 5.0)),
+            "edge of the boundary is inside"
+        );
         assert!(r.is_free(Point::new(0.0, 5.0)));
-        assert!(!r.is_free(Point::new(4.0, 5.0)), "edge of an obstacle is not free");
+        assert!(
+            !r.is_free(Point::new(4.0, 5.0)),
+            "edge of an obstacle is not free"
+        );
         assert!(!r.is_free(Point::new(5.0, 5.0)));
         assert!(!r.in_boundary(Point::new(-0.1, 5.0)));
         assert!((r.area() - 100.0).abs() < 1e-12);
@@ -460,21 +469,41 @@ mod tests {
             Point::new(10.0, 0.0),
             Point::new(0.0, 10.0),
         ];
-        assert!(matches!(Region::new(&bow, &[]), Err(GeometryError::NotSimple { .. })));
-        let line = vec![Point::new(0.0, 0.0), Point::new(1.0, 0.0), Point::new(2.0, 0.0)];
-        assert!(matches!(Region::new(&line, &[]), Err(GeometryError::ZeroArea { .. })));
-        let two = vec![Point::new(0.0, 0.0), Point::new(1.0, 0.0), Point::new(0.0, 0.0)];
+        assert!(matches!(
+            Region::new(&bow, &[]),
+            Err(GeometryError::NotSimple { .. })
+        ));
+        let line = vec![
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(2.0, 0.0),
+        ];
+        assert!(matches!(
+            Region::new(&line, &[]),
+            Err(GeometryError::ZeroArea { .. })
+        ));
+        let two = vec![
+            Point::new(0.0, 0.0),
+            Point::new(1.0, 0.0),
+            Point::new(0.0, 0.0),
+        ];
         assert!(matches!(
             Region::new(&two, &[]),
             Err(GeometryError::TooFewVertices { .. })
         ));
         let outside = Region::new(&square(0.0, 0.0, 10.0), &[square(9.0, 4.0, 2.0)]);
-        assert_eq!(outside.unwrap_err(), GeometryError::ObstacleOutside { index: 0 });
+        assert_eq!(
+            outside.unwrap_err(),
+            GeometryError::ObstacleOutside { index: 0 }
+        );
         let overlap = Region::new(
             &square(0.0, 0.0, 10.0),
             &[square(2.0, 2.0, 2.0), square(3.0, 3.0, 2.0)],
         );
-        assert_eq!(overlap.unwrap_err(), GeometryError::ObstaclesOverlap { a: 0, b: 1 });
+        assert_eq!(
+            overlap.unwrap_err(),
+            GeometryError::ObstaclesOverlap { a: 0, b: 1 }
+        );
     }
 
     #[test]

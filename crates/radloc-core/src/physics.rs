@@ -126,12 +126,20 @@ mod tests {
     fn expected_rate_by_hand() {
         // One source of 1000 cps at 1 m, 3-4-5 triangle away, D = 0.5:
         // 500 + 1000 / (25 + 0.25) = 500 + 39.603960...
-        let s = [Source { x: 3.0, y: 4.0, intensity: 1000.0 }];
+        let s = [Source {
+            x: 3.0,
+            y: 4.0,
+            intensity: 1000.0,
+        }];
         let l = expected_rate(Point::new(0.0, 0.0), 500.0, &s, 0.5);
         assert!((l - (500.0 + 1000.0 / 25.25)).abs() < 1e-12);
         assert!((l - 539.603_960_396_04).abs() < 1e-9);
         // Reference site: S1 at its own position reads 19000/0.25 + bg.
-        let s1 = [Source { x: 12.5, y: 6.5, intensity: 19000.0 }];
+        let s1 = [Source {
+            x: 12.5,
+            y: 6.5,
+            intensity: 19000.0,
+        }];
         assert_eq!(expected_rate(Point::new(12.5, 6.5), 0.0, &s1, 0.5), 76000.0);
     }
 

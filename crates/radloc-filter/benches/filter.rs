@@ -12,7 +12,10 @@ use std::hint::black_box;
 
 fn filter() -> ParticleFilter {
     let s = Scenario::reference_site();
-    ParticleFilter::new(FilterConfig::from_scenario(&s), stream_rng(1, 0, Stream::Filter))
+    ParticleFilter::new(
+        FilterConfig::from_scenario(&s),
+        stream_rng(1, 0, Stream::Filter),
+    )
 }
 
 fn bench(c: &mut Criterion) {
@@ -46,7 +49,9 @@ fn bench(c: &mut Criterion) {
             criterion::BatchSize::LargeInput,
         )
     });
-    c.bench_function("estimate N=1e4 (prior counts)", |b| b.iter(|| black_box(base.peek_estimate())));
+    c.bench_function("estimate N=1e4 (prior counts)", |b| {
+        b.iter(|| black_box(base.peek_estimate()))
+    });
 }
 
 criterion_group!(benches, bench);

@@ -21,7 +21,13 @@ fn permutations(k: usize) -> &'static [[u8; EXHAUSTIVE_MAX]] {
             .map(|k| {
                 let mut out = Vec::new();
                 let mut cur = [0u8; EXHAUSTIVE_MAX];
-                fn rec(slot: usize, k: usize, used: u8, cur: &mut [u8; EXHAUSTIVE_MAX], out: &mut Vec<[u8; EXHAUSTIVE_MAX]>) {
+                fn rec(
+                    slot: usize,
+                    k: usize,
+                    used: u8,
+                    cur: &mut [u8; EXHAUSTIVE_MAX],
+                    out: &mut Vec<[u8; EXHAUSTIVE_MAX]>,
+                ) {
                     if slot == k {
                         out.push(*cur);
                         return;
@@ -148,7 +154,12 @@ fn positions(ps: &ParticleSet, i: usize, k: usize) -> Vec<(Real, Real)> {
 /// Aligns `members` (all with `k` sources) to the sources of `reference`,
 /// then to their aligned weighted mean. `weights[m]` is the weight of
 /// `members[m]` (need not be normalised, must not all be zero).
-pub fn align_subset(ps: &ParticleSet, members: &[usize], weights: &[Real], reference: usize) -> Alignment {
+pub fn align_subset(
+    ps: &ParticleSet,
+    members: &[usize],
+    weights: &[Real],
+    reference: usize,
+) -> Alignment {
     let k = ps.count(reference);
     let mut al = Alignment {
         k,
@@ -338,7 +349,11 @@ mod tests {
     #[test]
     fn cached_alignment_is_the_same() {
         let mut ps = ParticleSet::zeros(9, 3);
-        let s = |x: f64, y: f64| Source { x, y, intensity: 1.0 + x };
+        let s = |x: f64, y: f64| Source {
+            x,
+            y,
+            intensity: 1.0 + x,
+        };
         for i in 0..9 {
             let d = 0.05 * i as f64;
             let v = [s(1.0 + d, 1.0), s(5.0, 5.0 - d), s(9.0 - d, 1.0 + d)];
@@ -367,8 +382,16 @@ mod tests {
     fn equal_x_sources_are_told_apart() {
         // Two sources sharing x = 5; sorting by x could not separate them.
         let mut ps = ParticleSet::zeros(4, 3);
-        let a = Source { x: 5.0, y: 2.0, intensity: 100.0 };
-        let b = Source { x: 5.0, y: 8.0, intensity: 900.0 };
+        let a = Source {
+            x: 5.0,
+            y: 2.0,
+            intensity: 100.0,
+        };
+        let b = Source {
+            x: 5.0,
+            y: 8.0,
+            intensity: 900.0,
+        };
         ps.set_particle(0, 500.0, &[a, b]);
         ps.set_particle(1, 500.0, &[b, a]);
         ps.set_particle(2, 500.0, &[a, b]);

@@ -170,8 +170,16 @@ mod tests {
     fn two_sources_with_swapped_labels() {
         // Half the particles list (S_a, S_b), half (S_b, S_a); the weighted
         // mean after alignment gives both sources, not their centroid.
-        let a = Source { x: 12.0, y: 6.0, intensity: 19000.0 };
-        let b = Source { x: 17.0, y: 3.0, intensity: 11000.0 };
+        let a = Source {
+            x: 12.0,
+            y: 6.0,
+            intensity: 19000.0,
+        };
+        let b = Source {
+            x: 17.0,
+            y: 3.0,
+            intensity: 11000.0,
+        };
         let n = 8;
         let mut ps = ParticleSet::zeros(n, 4);
         for i in 0..n {
@@ -203,8 +211,24 @@ mod tests {
     #[test]
     fn validity_threshold() {
         let mut ps = ParticleSet::zeros(2, 2);
-        ps.set_particle(0, 500.0, &[Source { x: 0.0, y: 0.0, intensity: 1.0 }]);
-        ps.set_particle(1, 500.0, &[Source { x: 3.0, y: 0.0, intensity: 1.0 }]);
+        ps.set_particle(
+            0,
+            500.0,
+            &[Source {
+                x: 0.0,
+                y: 0.0,
+                intensity: 1.0,
+            }],
+        );
+        ps.set_particle(
+            1,
+            500.0,
+            &[Source {
+                x: 3.0,
+                y: 0.0,
+                intensity: 1.0,
+            }],
+        );
         // var_x = 2.25 m² ≥ 1.5: not valid.
         let e = estimate(&ps, &[0.5, 0.5], 1.5);
         assert!((e.sources[0].var_x - 2.25).abs() < 1e-12);

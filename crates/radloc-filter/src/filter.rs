@@ -109,7 +109,10 @@ pub fn draw_prior(cfg: &FilterConfig, rng: &mut RadRng) -> ParticleSet {
         sources.clear();
         for _ in 0..r {
             let pos = loop {
-                let q = Point::new(rng.random_range(min.x..=max.x), rng.random_range(min.y..=max.y));
+                let q = Point::new(
+                    rng.random_range(min.x..=max.x),
+                    rng.random_range(min.y..=max.y),
+                );
                 if cfg.region.in_boundary(q) {
                     break q;
                 }
@@ -189,7 +192,8 @@ impl ParticleFilter {
     /// `rates` is scratch of length N.
     fn add_log_kernel(&self, p: Point, nu: Real, rates: &mut [Real], acc: &mut [Real]) {
         let c = &self.cfg;
-        self.ps.true_rates_at(p, c.height, self.ps.max_count(), rates);
+        self.ps
+            .true_rates_at(p, c.height, self.ps.max_count(), rates);
         let kappa_dt = c.params.kappa / c.sample_period;
         let c0 = -0.5 * (LN_2PI + kappa_dt.ln());
         let inv2k = 0.5 / kappa_dt;
@@ -353,7 +357,13 @@ impl ParticleFilter {
     /// Entropy −Σ w ln w of the weights after a hypothetical reading `nu`
     /// at `p`, on top of the current normalised weights (§5.4). The filter
     /// is not changed.
-    pub fn entropy_after(&self, p: Point, nu: Real, rates: &mut [Real], log_w: &mut [Real]) -> Real {
+    pub fn entropy_after(
+        &self,
+        p: Point,
+        nu: Real,
+        rates: &mut [Real],
+        log_w: &mut [Real],
+    ) -> Real {
         log_w.copy_from_slice(&self.log_w);
         self.add_log_kernel(p, nu, rates, log_w);
         let m = log_w.iter().copied().fold(Real::NEG_INFINITY, Real::max);

@@ -301,7 +301,11 @@ mod tests {
     #[test]
     fn sorting_by_count_keeps_rates() {
         let mut ps = ParticleSet::zeros(5, 3);
-        let s = |x: f64| Source { x, y: 1.0, intensity: 100.0 * x };
+        let s = |x: f64| Source {
+            x,
+            y: 1.0,
+            intensity: 100.0 * x,
+        };
         ps.set_particle(0, 10.0, &[s(1.0)]);
         ps.set_particle(1, 20.0, &[]);
         ps.set_particle(2, 30.0, &[s(1.0), s(2.0), s(3.0)]);
@@ -311,7 +315,11 @@ mod tests {
         ps.true_rates_at(Point::new(0.0, 0.0), 0.5, ps.max_count(), &mut before);
         ps.sort_by_count();
         assert_eq!(ps.counts(), &[3, 2, 1, 1, 0]);
-        assert_eq!(ps.backgrounds(), &[30.0, 40.0, 10.0, 50.0, 20.0], "stable within a count");
+        assert_eq!(
+            ps.backgrounds(),
+            &[30.0, 40.0, 10.0, 50.0, 20.0],
+            "stable within a count"
+        );
         assert_eq!(ps.max_count(), 3);
         let mut after = vec![0.0; 5];
         ps.true_rates_at(Point::new(0.0, 0.0), 0.5, ps.max_count(), &mut after);

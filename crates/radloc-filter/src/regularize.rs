@@ -76,7 +76,11 @@ pub fn jitter(
         let h = musso_bandwidth(d, nk) / params.xi;
         let reference = *members
             .iter()
-            .max_by(|&&a, &&b| reference_weight[a].total_cmp(&reference_weight[b]).then(b.cmp(&a)))
+            .max_by(|&&a, &&b| {
+                reference_weight[a]
+                    .total_cmp(&reference_weight[b])
+                    .then(b.cmp(&a))
+            })
             .expect("non-empty subset");
         let ones = vec![1.0; nk];
         let al = align_subset(ps, members, &ones, reference);
@@ -113,7 +117,10 @@ pub fn jitter(
         let mut j = 0;
         while j < ps.count(i) {
             let s = ps.source(i, j);
-            if !(s.intensity > 0.0) || !region.in_boundary(Point::new(s.x, s.y)) {
+            if s.intensity.is_nan()
+                || s.intensity <= 0.0
+                || !region.in_boundary(Point::new(s.x, s.y))
+            {
                 ps.remove_source(i, j);
                 dissolved += 1;
             } else {
@@ -169,7 +176,9 @@ pub fn birth_death(
             if !(mean > 0.0 && mean.is_finite()) {
                 continue;
             }
-            let Ok(pois) = Poisson::new(mean) else { continue };
+            let Ok(pois) = Poisson::new(mean) else {
+                continue;
+            };
             let lambda: Real = pois.sample(rng);
             if lambda > 0.0 {
                 ps.push_source(

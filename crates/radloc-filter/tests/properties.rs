@@ -24,10 +24,18 @@ fn check(pf: &ParticleFilter, s: &Scenario) -> Result<(), TestCaseError> {
     for i in 0..ps.len() {
         prop_assert!(ps.count(i) <= s.filter.max_sources);
         let b = ps.background(i);
-        prop_assert!((s.filter.background_min..=s.filter.background_max).contains(&b), "background {}", b);
+        prop_assert!(
+            (s.filter.background_min..=s.filter.background_max).contains(&b),
+            "background {}",
+            b
+        );
         for j in 0..ps.count(i) {
             let src = ps.source(i, j);
-            prop_assert!(s.region.in_boundary(Point::new(src.x, src.y)), "source {:?} outside", src);
+            prop_assert!(
+                s.region.in_boundary(Point::new(src.x, src.y)),
+                "source {:?} outside",
+                src
+            );
             prop_assert!(src.intensity > 0.0 && src.intensity.is_finite());
         }
     }
@@ -70,12 +78,43 @@ proptest! {
 #[test]
 fn extreme_readings_never_give_nan() {
     let s = small_site();
-    let mut pf = ParticleFilter::new(FilterConfig::from_scenario(&s), stream_rng(3, 0, Stream::Filter));
-    for (k, cps) in [0.0, 1e9, 0.0, 18_394.0, 5e5, 0.0, 1e-300].into_iter().enumerate() {
-        pf.step(&Measurement { t: k as f64, x: 10.0, y: 5.0, heading: None, cps }).unwrap();
+    let mut pf = ParticleFilter::new(
+        FilterConfig::from_scenario(&s),
+        stream_rng(3, 0, Stream::Filter),
+    );
+    for (k, cps) in [0.0, 1e9, 0.0, 18_394.0, 5e5, 0.0, 1e-300]
+        .into_iter()
+        .enumerate()
+    {
+        pf.step(&Measurement {
+            t: k as f64,
+            x: 10.0,
+            y: 5.0,
+            heading: None,
+            cps,
+        })
+        .unwrap();
         check(&pf, &s).unwrap();
     }
-    assert!(pf.step(&Measurement { t: 9.0, x: 1.0, y: 1.0, heading: None, cps: f64::NAN }).is_err());
-    assert!(pf.step(&Measurement { t: 9.0, x: 1.0, y: 1.0, heading: None, cps: -1.0 }).is_err());
+    assert!(
+        pf.step(&Measurement {
+            t: 9.0,
+            x: 1.0,
+            y: 1.0,
+            heading: None,
+            cps: f64::NAN
+        })
+        .is_err()
+    );
+    assert!(
+        pf.step(&Measurement {
+            t: 9.0,
+            x: 1.0,
+            y: 1.0,
+            heading: None,
+            cps: -1.0
+        })
+        .is_err()
+    );
     check(&pf, &s).unwrap();
 }

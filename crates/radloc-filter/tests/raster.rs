@@ -15,7 +15,10 @@ fn raster_localises_strong_sources() {
     let s = Scenario::reference_site();
     let truth = s.true_sources();
     let mut noise = stream_rng(7, 0, Stream::Detector);
-    let mut pf = ParticleFilter::new(FilterConfig::from_scenario(&s), stream_rng(7, 0, Stream::Filter));
+    let mut pf = ParticleFilter::new(
+        FilterConfig::from_scenario(&s),
+        stream_rng(7, 0, Stream::Filter),
+    );
     let (min, max) = s.region.bbox();
     let mut t = 0.0;
     let mut y = min.y + 0.5;
@@ -28,9 +31,19 @@ fn raster_localises_strong_sources() {
             if s.region.is_free(p) {
                 let l = expected_rate(p, 500.0, &truth, 0.5);
                 let ld = dead_time(l, 2e-5);
-                let nu = Normal::new(ld, ld.sqrt()).unwrap().sample(&mut noise).max(0.0);
+                let nu = Normal::new(ld, ld.sqrt())
+                    .unwrap()
+                    .sample(&mut noise)
+                    .max(0.0);
                 t += 1.0;
-                pf.step(&Measurement { t, x, y, heading: None, cps: nu }).unwrap();
+                pf.step(&Measurement {
+                    t,
+                    x,
+                    y,
+                    heading: None,
+                    cps: nu,
+                })
+                .unwrap();
             }
             x += dir * 0.6;
         }
@@ -38,12 +51,23 @@ fn raster_localises_strong_sources() {
         y += 1.0;
     }
     let e = pf.estimate();
-    eprintln!("{} steps in {:?}; E[r] = {:.2}; {:?}", t, t0.elapsed(), e.expected_count, e.sources);
+    eprintln!(
+        "{} steps in {:?}; E[r] = {:.2}; {:?}",
+        t,
+        t0.elapsed(),
+        e.expected_count,
+        e.sources
+    );
     for src in &truth[..2] {
         let best = e
             .valid_sources()
             .map(|h| Point::new(h.x, h.y).dist(Point::new(src.x, src.y)))
             .fold(f64::INFINITY, f64::min);
-        assert!(best < 1.0, "source at ({}, {}) not found: {best}", src.x, src.y);
+        assert!(
+            best < 1.0,
+            "source at ({}, {}) not found: {best}",
+            src.x,
+            src.y
+        );
     }
 }

@@ -176,6 +176,24 @@ impl ActivePlanner {
         Self::default()
     }
 
+    /// A planner with the rules chosen in the scenario's `[planner]` table
+    /// (target, steering, carrot, curiosity cost).
+    pub fn from_params(p: &radloc_core::scenario::PlannerParams) -> Self {
+        use radloc_core::scenario::{SteeringRule, TargetRule as T};
+        Self::new()
+            .with_target_rule(match p.target {
+                T::MostCurious => TargetRule::MostCurious,
+                T::Cheapest => TargetRule::Cheapest,
+                T::CuriosityPerCost => TargetRule::CuriosityPerCost,
+            })
+            .with_steering(match p.steering {
+                SteeringRule::Lookahead => Steering::Lookahead,
+                SteeringRule::NextCell => Steering::NextCell,
+            })
+            .with_carrot(p.carrot)
+            .with_curiosity_cost(p.curiosity_cost)
+    }
+
     /// Builds what the planner would otherwise build at its first need (the
     /// navigation grid of `map`'s region), so that no decision pays for it.
     pub fn prepare(&mut self, map: &Map) {

@@ -57,7 +57,10 @@ mod tests {
         // The paper's (0.4, π/4) for 1 s: radius 0.4/(π/4) = 0.50930 m,
         // end at (R sin 45°, R (1 − cos 45°)) = (0.36013, 0.14917).
         let r = arc(Pose::new(0.0, 0.0, 0.0), 0.4, PI / 4.0, 1.0);
-        assert!((r.x - 0.360_127).abs() < 1e-6 && (r.y - 0.149_170).abs() < 1e-6, "{r:?}");
+        assert!(
+            (r.x - 0.360_127).abs() < 1e-6 && (r.y - 0.149_170).abs() < 1e-6,
+            "{r:?}"
+        );
     }
 
     #[test]

@@ -148,7 +148,11 @@ mod tests {
 
     #[test]
     fn reads_with_extra_columns_in_any_order() {
-        let ms = parse_measurements("x,y,t,cps,lat\n1,2,0,500,49.1\n1.5,2,1,510.5,49.1\n", "m.csv").unwrap();
+        let ms = parse_measurements(
+            "x,y,t,cps,lat\n1,2,0,500,49.1\n1.5,2,1,510.5,49.1\n",
+            "m.csv",
+        )
+        .unwrap();
         assert_eq!(ms.len(), 2);
         assert_eq!(ms[1].cps, 510.5);
         assert_eq!(ms[1].t, 1.0);
@@ -158,13 +162,19 @@ mod tests {
     #[test]
     fn missing_column() {
         let e = err("t,x,cps\n0,1,500\n");
-        assert!(e.starts_with("m.csv:") && e.contains("missing column `y`"), "{e}");
+        assert!(
+            e.starts_with("m.csv:") && e.contains("missing column `y`"),
+            "{e}"
+        );
     }
 
     #[test]
     fn non_numeric_nan_negative() {
         let e = err("t,x,y,cps\n0,1,2,500\n1,1,2,abc\n");
-        assert!(e.starts_with("m.csv:3:") && e.contains("not a number"), "{e}");
+        assert!(
+            e.starts_with("m.csv:3:") && e.contains("not a number"),
+            "{e}"
+        );
         let e = err("t,x,y,cps\n0,1,2,NaN\n");
         assert!(e.starts_with("m.csv:2:") && e.contains("not finite"), "{e}");
         let e = err("t,x,y,cps\n0,1,2,-3\n");
@@ -179,7 +189,13 @@ mod tests {
 
     #[test]
     fn round_trip() {
-        let ms = vec![Measurement { t: 0.1, x: 1.0 / 3.0, y: 2.7, heading: Some(0.3), cps: 612.25 }];
+        let ms = vec![Measurement {
+            t: 0.1,
+            x: 1.0 / 3.0,
+            y: 2.7,
+            heading: Some(0.3),
+            cps: 612.25,
+        }];
         let dir = std::env::temp_dir().join(format!("radloc-csv-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let p = dir.join("m.csv");

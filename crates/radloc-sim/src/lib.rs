@@ -4,7 +4,9 @@
 //! metrics of the paper's Table 2 and the Monte Carlo study.
 
 pub mod csv_io;
+pub mod detector;
 pub mod engine;
+pub mod field;
 pub mod metrics;
 pub mod site;
 pub mod study;
@@ -12,6 +14,4 @@ pub mod study_io;
 pub mod summary;
 pub mod survey;
 pub mod table;
-pub mod detector;
-pub mod field;
 pub use field::BackgroundField;

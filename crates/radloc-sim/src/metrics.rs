@@ -41,7 +41,12 @@ pub fn score_iteration(valid: &[Point], truth: &[Point], radius: Real) -> Iterat
         .map(|s| {
             (0..valid.len())
                 .filter(|&k| valid[k].dist(*s) <= radius)
-                .min_by(|&a, &b| valid[a].dist(*s).total_cmp(&valid[b].dist(*s)).then(a.cmp(&b)))
+                .min_by(|&a, &b| {
+                    valid[a]
+                        .dist(*s)
+                        .total_cmp(&valid[b].dist(*s))
+                        .then(a.cmp(&b))
+                })
         })
         .collect();
     let mut fp = 0;
@@ -114,13 +119,20 @@ pub fn run_metrics(labels: &[String], scores: &[IterationScore]) -> RunMetrics {
             ever_localized: !errs.is_empty(),
             localized_at_end: final_error.is_some(),
             first_localized_iteration: errs.first().map(|&(t, _)| t),
-            localized_fraction: if n > 0 { errs.len() as Real / n as Real } else { 0.0 },
+            localized_fraction: if n > 0 {
+                errs.len() as Real / n as Real
+            } else {
+                0.0
+            },
             final_error_m: final_error,
             errors: errs.iter().map(|&(_, e)| e).collect(),
         });
     }
     let all = if sources.iter().all(|s| s.ever_localized) {
-        sources.iter().map(|s| s.first_localized_iteration.unwrap_or(0)).max()
+        sources
+            .iter()
+            .map(|s| s.first_localized_iteration.unwrap_or(0))
+            .max()
     } else {
         None
     };
@@ -169,12 +181,19 @@ mod tests {
     #[test]
     fn duplicate_is_not_a_false_positive() {
         let truth = [Point::new(0.0, 0.0), Point::new(10.0, 0.0)];
-        let valid = [Point::new(0.2, 0.0), Point::new(-0.8, 0.0), Point::new(5.0, 5.0)];
+        let valid = [
+            Point::new(0.2, 0.0),
+            Point::new(-0.8, 0.0),
+            Point::new(5.0, 5.0),
+        ];
         let s = score_iteration(&valid, &truth, LOCALIZATION_RADIUS);
         assert_eq!(s.errors[0], Some(0.2));
         assert_eq!(s.errors[1], None);
         assert_eq!(s.duplicates, 1);
-        assert_eq!(s.false_positives, 1, "only the hypothesis far from every source");
+        assert_eq!(
+            s.false_positives, 1,
+            "only the hypothesis far from every source"
+        );
         assert_eq!(s.valid, 3);
     }
 

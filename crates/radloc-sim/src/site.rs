@@ -34,14 +34,23 @@ impl SimulatedSite {
 
     /// The true sources simulated (empty in no-source mode).
     pub fn sources(&self) -> &[Source] {
-        if self.no_sources.is_some() { &[] } else { &self.sources }
+        if self.no_sources.is_some() {
+            &[]
+        } else {
+            &self.sources
+        }
     }
 
     /// True rate at `p` (background field + sources, eq. 6), no dead time.
     pub fn true_rate(&self, p: Point) -> Real {
         match self.no_sources {
             Some((mean, _)) => mean,
-            None => expected_rate(p, self.field.rate_at(p), &self.sources, self.detector.height),
+            None => expected_rate(
+                p,
+                self.field.rate_at(p),
+                &self.sources,
+                self.detector.height,
+            ),
         }
     }
 

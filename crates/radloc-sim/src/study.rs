@@ -122,7 +122,10 @@ impl StudySpec {
                     (_, false) => self.systematic_runs,
                     (_, true) => self.no_source_runs,
                 };
-                let series = Series { planner, no_sources };
+                let series = Series {
+                    planner,
+                    no_sources,
+                };
                 out.extend((0..n).map(|index| Job { series, index }));
             }
         }
@@ -188,8 +191,22 @@ impl Datasets {
     /// The one systematic dataset with and without sources (study seed).
     pub fn new(scenario: &Scenario, seed: u64) -> Self {
         Self {
-            with_sources: simulate_systematic(scenario, RunSeed { seed, run: 9_000_000 }, false),
-            no_sources: simulate_systematic(scenario, RunSeed { seed, run: 9_000_001 }, true),
+            with_sources: simulate_systematic(
+                scenario,
+                RunSeed {
+                    seed,
+                    run: 9_000_000,
+                },
+                false,
+            ),
+            no_sources: simulate_systematic(
+                scenario,
+                RunSeed {
+                    seed,
+                    run: 9_000_001,
+                },
+                true,
+            ),
         }
     }
 }
@@ -214,7 +231,12 @@ pub fn run_job(
                 no_sources: ns,
                 start_vertex: None,
             };
-            run_active(scenario, &opts, planner(&Map::from_scenario(scenario)), &mut NoObserver)?
+            run_active(
+                scenario,
+                &opts,
+                planner(&Map::from_scenario(scenario)),
+                &mut NoObserver,
+            )?
         }
         kind => {
             let base = if spec.fresh_noise {
@@ -307,13 +329,22 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
     let total: Vec<Real> = records.iter().map(|r| r.iterations as Real).collect();
     let fp: usize = records.iter().map(|r| r.metrics.false_positives).sum();
     let valid: usize = records.iter().map(|r| r.metrics.valid_hypotheses).sum();
-    let fp_iters: usize = records.iter().map(|r| r.metrics.iterations_with_false_positive).sum();
+    let fp_iters: usize = records
+        .iter()
+        .map(|r| r.metrics.iterations_with_false_positive)
+        .sum();
     let iters: usize = records.iter().map(|r| r.iterations).sum();
     let labels: Vec<String> = records
         .first()
         .map(|r| r.metrics.sources.iter().map(|s| s.label.clone()).collect())
         .unwrap_or_default();
-    let pct = |k: usize| if runs > 0 { 100.0 * k as Real / runs as Real } else { 0.0 };
+    let pct = |k: usize| {
+        if runs > 0 {
+            100.0 * k as Real / runs as Real
+        } else {
+            0.0
+        }
+    };
     let sources = labels
         .iter()
         .enumerate()
@@ -331,10 +362,16 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
                         .collect::<Vec<_>>(),
                 ),
                 localizing_iterations_pct: mean_sd(
-                    &loc.iter().map(|s| 100.0 * s.localized_fraction).collect::<Vec<_>>(),
+                    &loc.iter()
+                        .map(|s| 100.0 * s.localized_fraction)
+                        .collect::<Vec<_>>(),
                 ),
                 error_m: mean_sd(&pooled),
-                final_error_m: mean_sd(&ms.iter().filter_map(|s| s.final_error_m).collect::<Vec<_>>()),
+                final_error_m: mean_sd(
+                    &ms.iter()
+                        .filter_map(|s| s.final_error_m)
+                        .collect::<Vec<_>>(),
+                ),
             }
         })
         .collect();
@@ -347,9 +384,16 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
         name: series.name(),
         runs,
         total_iterations: mean_sd(&total),
-        capped_runs: records.iter().filter(|r| r.capped && r.job.series.planner == PlannerKind::Active).count(),
+        capped_runs: records
+            .iter()
+            .filter(|r| r.capped && r.job.series.planner == PlannerKind::Active)
+            .count(),
         safety_violations: records.iter().map(|r| r.safety_violations).sum(),
-        false_positive_rate_pct: if valid > 0 { 100.0 * fp as Real / valid as Real } else { 0.0 },
+        false_positive_rate_pct: if valid > 0 {
+            100.0 * fp as Real / valid as Real
+        } else {
+            0.0
+        },
         iterations_with_false_positive_pct: if iters > 0 {
             100.0 * fp_iters as Real / iters as Real
         } else {
@@ -359,7 +403,12 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
         sources,
         runs_localizing_all: all.len(),
         iterations_to_localize_all: mean_sd(&all),
-        final_expected_count: mean_sd(&records.iter().map(|r| r.final_expected_count).collect::<Vec<_>>()),
+        final_expected_count: mean_sd(
+            &records
+                .iter()
+                .map(|r| r.final_expected_count)
+                .collect::<Vec<_>>(),
+        ),
     }
 }
 
@@ -372,7 +421,11 @@ pub fn study_stats(records: &[RunRecord]) -> Vec<SeriesStats> {
     series
         .into_iter()
         .map(|s| {
-            let rs: Vec<&RunRecord> = sorted.iter().copied().filter(|r| r.job.series == s).collect();
+            let rs: Vec<&RunRecord> = sorted
+                .iter()
+                .copied()
+                .filter(|r| r.job.series == s)
+                .collect();
             series_stats(s, &rs)
         })
         .collect()

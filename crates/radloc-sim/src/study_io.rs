@@ -3,7 +3,9 @@
 //! finish), `spec.json` (the study's settings, for `--resume` and merging),
 //! `study.json` and `table.md`.
 
-use crate::study::{Datasets, Job, PlannerFactory, RunRecord, SeriesStats, StudySpec, run_job, study_stats};
+use crate::study::{
+    Datasets, Job, PlannerFactory, RunRecord, SeriesStats, StudySpec, run_job, study_stats,
+};
 use radloc_core::scenario::Scenario;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -124,10 +126,11 @@ pub fn execute(
     pool.install(|| {
         jobs.par_iter()
             .map(|&job| {
-                let r = run_job(scenario, spec, &data, planner, job).map_err(|e| StudyError::Run {
-                    job,
-                    message: e.to_string(),
-                })?;
+                let r =
+                    run_job(scenario, spec, &data, planner, job).map_err(|e| StudyError::Run {
+                        job,
+                        message: e.to_string(),
+                    })?;
                 on_done(&r);
                 Ok(r)
             })
@@ -178,7 +181,11 @@ impl StudyReport {
             runs_done: records.len(),
             runs_expected: expected,
             wall_time_s,
-            runs_per_second: if wall_time_s > 0.0 { new_runs as f64 / wall_time_s } else { 0.0 },
+            runs_per_second: if wall_time_s > 0.0 {
+                new_runs as f64 / wall_time_s
+            } else {
+                0.0
+            },
             threads,
             series: study_stats(records),
         }

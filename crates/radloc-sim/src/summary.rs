@@ -110,7 +110,11 @@ impl Summary {
             count_fallbacks: run.count_fallbacks,
             safety_violations: run.safety_violations,
             free_cells: run.visit_counts.len(),
-            visited_cells: run.visit_counts.iter().filter(|&&c| c >= run.min_samples).count(),
+            visited_cells: run
+                .visit_counts
+                .iter()
+                .filter(|&&c| c >= run.min_samples)
+                .count(),
             wall_time_s: run.wall_time_s,
         }
     }

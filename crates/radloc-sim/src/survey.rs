@@ -3,7 +3,9 @@
 //! and the replay of recorded measurements. All run the [`Engine`].
 
 use crate::engine::{Engine, Outcome};
-use crate::metrics::{IterationScore, LOCALIZATION_RADIUS, RunMetrics, run_metrics, score_iteration};
+use crate::metrics::{
+    IterationScore, LOCALIZATION_RADIUS, RunMetrics, run_metrics, score_iteration,
+};
 use crate::site::SimulatedSite;
 use radloc_core::math::{Point, Pose, Real};
 use radloc_core::measurement::Measurement;
@@ -162,9 +164,13 @@ pub fn iteration_cap(scenario: &Scenario) -> usize {
     if scenario.survey.max_iterations > 0 {
         scenario.survey.max_iterations
     } else {
-        4 * systematic_samples(&scenario.region, &scenario.survey, scenario.detector.sample_period)
-            .len()
-            .max(1)
+        4 * systematic_samples(
+            &scenario.region,
+            &scenario.survey,
+            scenario.detector.sample_period,
+        )
+        .len()
+        .max(1)
     }
 }
 
@@ -203,7 +209,11 @@ fn record_of(o: &Outcome, z: &Measurement, pose: Pose, mode: Mode) -> IterationR
 }
 
 fn score(o: &Outcome, truth: &[Point]) -> IterationScore {
-    let valid: Vec<Point> = o.estimate.valid_sources().map(|s| Point::new(s.x, s.y)).collect();
+    let valid: Vec<Point> = o
+        .estimate
+        .valid_sources()
+        .map(|s| Point::new(s.x, s.y))
+        .collect();
     score_iteration(&valid, truth, LOCALIZATION_RADIUS)
 }
 
@@ -238,7 +248,11 @@ pub fn run_active(
 ) -> Result<SurveyRun, FilterError> {
     let t0 = Instant::now();
     let site = SimulatedSite::new(scenario, opts.no_sources);
-    let mut noise = opts.seed.rng(if opts.no_sources { Stream::NoSource } else { Stream::Detector });
+    let mut noise = opts.seed.rng(if opts.no_sources {
+        Stream::NoSource
+    } else {
+        Stream::Detector
+    });
     let mut engine = Engine::new(scenario, opts.seed.rng(Stream::Filter), Some(planner));
     let (mut pose, start_vertex) = start_of(scenario, opts);
     let cap = iteration_cap(scenario);
@@ -306,9 +320,17 @@ pub fn run_active(
 
 /// Simulates the systematic survey's measurements once (algorithm.md §6),
 /// in driving order, with the detector noise of `seed`.
-pub fn simulate_systematic(scenario: &Scenario, seed: RunSeed, no_sources: bool) -> Vec<Measurement> {
+pub fn simulate_systematic(
+    scenario: &Scenario,
+    seed: RunSeed,
+    no_sources: bool,
+) -> Vec<Measurement> {
     let site = SimulatedSite::new(scenario, no_sources);
-    let mut noise = seed.rng(if no_sources { Stream::NoSource } else { Stream::Detector });
+    let mut noise = seed.rng(if no_sources {
+        Stream::NoSource
+    } else {
+        Stream::Detector
+    });
     let dt = scenario.detector.sample_period;
     systematic_samples(&scenario.region, &scenario.survey, dt)
         .iter()
@@ -325,13 +347,19 @@ pub fn simulate_systematic(scenario: &Scenario, seed: RunSeed, no_sources: bool)
 
 /// The same samples in reverse order, times renumbered from 0.
 pub fn reversed(ms: &[Measurement]) -> Vec<Measurement> {
-    let dt = if ms.len() > 1 { (ms[1].t - ms[0].t).abs() } else { 1.0 };
+    let dt = if ms.len() > 1 {
+        (ms[1].t - ms[0].t).abs()
+    } else {
+        1.0
+    };
     ms.iter()
         .rev()
         .enumerate()
         .map(|(k, m)| Measurement {
             t: k as Real * dt,
-            heading: m.heading.map(|h| radloc_core::math::wrap_angle(h + std::f64::consts::PI)),
+            heading: m
+                .heading
+                .map(|h| radloc_core::math::wrap_angle(h + std::f64::consts::PI)),
             ..*m
         })
         .collect()

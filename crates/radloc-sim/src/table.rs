@@ -91,7 +91,11 @@ pub fn render_table(stats: &[SeriesStats], with_paper: bool, title: &str) -> Str
     let mut head = String::from("| | |");
     let mut rule = String::from("|---|---|");
     for p in &planners {
-        let runs = main.iter().find(|s| s.series.planner == *p).map(|s| s.runs).unwrap_or(0);
+        let runs = main
+            .iter()
+            .find(|s| s.series.planner == *p)
+            .map(|s| s.runs)
+            .unwrap_or(0);
         let _ = write!(head, " {} (ours, {} runs) |", p.as_str(), runs);
         rule.push_str("---:|");
         if with_paper {
@@ -110,43 +114,168 @@ pub fn render_table(stats: &[SeriesStats], with_paper: bool, title: &str) -> Str
         }
         let _ = writeln!(out, "{line}");
     };
-    let col = |f: &dyn Fn(&SeriesStats) -> String, g: &dyn Fn(&PaperColumn) -> String| -> Vec<(String, String)> {
+    let col = |f: &dyn Fn(&SeriesStats) -> String,
+               g: &dyn Fn(&PaperColumn) -> String|
+     -> Vec<(String, String)> {
         main.iter()
             .map(|s| (f(s), g(&paper_column(s.series.planner))))
             .collect()
     };
-    row(&mut out, "Total iterations", "", col(&|s| ms(&s.total_iterations, 0), &|p| p.total_iterations.into()));
-    row(&mut out, "False positive rate (%)", "", col(&|s| format!("{:.1}", s.false_positive_rate_pct), &|p| p.fp_rate.into()));
-    row(&mut out, "Iterations with a false positive (%)", "", col(&|s| format!("{:.1}", s.iterations_with_false_positive_pct), &|_| "–".into()));
-    row(&mut out, "Duplicate hypotheses (count)", "", col(&|s| s.duplicates.to_string(), &|_| "–".into()));
+    row(
+        &mut out,
+        "Total iterations",
+        "",
+        col(&|s| ms(&s.total_iterations, 0), &|p| {
+            p.total_iterations.into()
+        }),
+    );
+    row(
+        &mut out,
+        "False positive rate (%)",
+        "",
+        col(&|s| format!("{:.1}", s.false_positive_rate_pct), &|p| {
+            p.fp_rate.into()
+        }),
+    );
+    row(
+        &mut out,
+        "Iterations with a false positive (%)",
+        "",
+        col(
+            &|s| format!("{:.1}", s.iterations_with_false_positive_pct),
+            &|_| "–".into(),
+        ),
+    );
+    row(
+        &mut out,
+        "Duplicate hypotheses (count)",
+        "",
+        col(&|s| s.duplicates.to_string(), &|_| "–".into()),
+    );
     let nsrc = main.first().map(|s| s.sources.len()).unwrap_or(0);
     for j in 0..nsrc {
         let label = main[0].sources[j].label.clone();
         let pj = j.min(2);
         let paper = |k: usize| -> Box<dyn Fn(&PaperColumn) -> String> {
-            Box::new(move |p: &PaperColumn| if j < 3 { p.sources[pj][k].to_string() } else { "–".into() })
+            Box::new(move |p: &PaperColumn| {
+                if j < 3 {
+                    p.sources[pj][k].to_string()
+                } else {
+                    "–".into()
+                }
+            })
         };
-        row(&mut out, &label, "Localized? (% of all runs)", col(&|s| format!("{:.1}", s.sources[j].localized_pct), &*paper(0)));
-        row(&mut out, "", "Localized at the end (% of all runs)", col(&|s| format!("{:.1}", s.sources[j].localized_at_end_pct), &|_| "–".into()));
-        row(&mut out, "", "First localizing iteration", col(&|s| ms(&s.sources[j].first_localizing_iteration, 0), &*paper(1)));
-        row(&mut out, "", "% of localizing iterations", col(&|s| ms(&s.sources[j].localizing_iterations_pct, 0), &*paper(2)));
-        row(&mut out, "", "Localization error (m)", col(&|s| ms(&s.sources[j].error_m, 2), &*paper(3)));
+        row(
+            &mut out,
+            &label,
+            "Localized? (% of all runs)",
+            col(
+                &|s| format!("{:.1}", s.sources[j].localized_pct),
+                &*paper(0),
+            ),
+        );
+        row(
+            &mut out,
+            "",
+            "Localized at the end (% of all runs)",
+            col(
+                &|s| format!("{:.1}", s.sources[j].localized_at_end_pct),
+                &|_| "–".into(),
+            ),
+        );
+        row(
+            &mut out,
+            "",
+            "First localizing iteration",
+            col(
+                &|s| ms(&s.sources[j].first_localizing_iteration, 0),
+                &*paper(1),
+            ),
+        );
+        row(
+            &mut out,
+            "",
+            "% of localizing iterations",
+            col(
+                &|s| ms(&s.sources[j].localizing_iterations_pct, 0),
+                &*paper(2),
+            ),
+        );
+        row(
+            &mut out,
+            "",
+            "Localization error (m)",
+            col(&|s| ms(&s.sources[j].error_m, 2), &*paper(3)),
+        );
     }
-    row(&mut out, "Iterations to localize all sources", "", col(&|s| {
-        format!("{} ({} runs)", ms(&s.iterations_to_localize_all, 0), s.runs_localizing_all)
-    }, &|_| "–".into()));
-    row(&mut out, "Capped runs / safety violations", "", col(&|s| format!("{} / {}", s.capped_runs, s.safety_violations), &|_| "–".into()));
+    row(
+        &mut out,
+        "Iterations to localize all sources",
+        "",
+        col(
+            &|s| {
+                format!(
+                    "{} ({} runs)",
+                    ms(&s.iterations_to_localize_all, 0),
+                    s.runs_localizing_all
+                )
+            },
+            &|_| "–".into(),
+        ),
+    );
+    row(
+        &mut out,
+        "Capped runs / safety violations",
+        "",
+        col(
+            &|s| format!("{} / {}", s.capped_runs, s.safety_violations),
+            &|_| "–".into(),
+        ),
+    );
     if !nos.is_empty() {
-        let cn = |f: &dyn Fn(&SeriesStats) -> String, g: &dyn Fn(&PaperColumn) -> String| -> Vec<(String, String)> {
+        let cn = |f: &dyn Fn(&SeriesStats) -> String,
+                  g: &dyn Fn(&PaperColumn) -> String|
+         -> Vec<(String, String)> {
             planners
                 .iter()
-                .map(|&p| (find_nos(p).map(f).unwrap_or_else(|| "–".into()), g(&paper_column(p))))
+                .map(|&p| {
+                    (
+                        find_nos(p).map(f).unwrap_or_else(|| "–".into()),
+                        g(&paper_column(p)),
+                    )
+                })
                 .collect()
         };
-        row(&mut out, "No sources", "Total iterations", cn(&|s| ms(&s.total_iterations, 0), &|p| p.no_source_iterations.into()));
-        row(&mut out, "", "False positive rate (%)", cn(&|s| format!("{:.1}", s.false_positive_rate_pct), &|p| p.no_source_fp.into()));
-        row(&mut out, "", "Estimated number of sources", cn(&|s| sci(&s.final_expected_count), &|p| p.no_source_count.into()));
-        row(&mut out, "", "Runs", cn(&|s| s.runs.to_string(), &|_| "–".into()));
+        row(
+            &mut out,
+            "No sources",
+            "Total iterations",
+            cn(&|s| ms(&s.total_iterations, 0), &|p| {
+                p.no_source_iterations.into()
+            }),
+        );
+        row(
+            &mut out,
+            "",
+            "False positive rate (%)",
+            cn(&|s| format!("{:.1}", s.false_positive_rate_pct), &|p| {
+                p.no_source_fp.into()
+            }),
+        );
+        row(
+            &mut out,
+            "",
+            "Estimated number of sources",
+            cn(&|s| sci(&s.final_expected_count), &|p| {
+                p.no_source_count.into()
+            }),
+        );
+        row(
+            &mut out,
+            "",
+            "Runs",
+            cn(&|s| s.runs.to_string(), &|_| "–".into()),
+        );
     }
     out
 }

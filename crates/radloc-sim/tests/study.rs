@@ -11,8 +11,8 @@ fn scenario() -> Scenario {
     Scenario::load(None, &["filter.particles=400".into()]).unwrap()
 }
 
-fn factory(_: &Map) -> Box<dyn Planner> {
-    Box::new(ActivePlanner::new())
+fn factory(map: &Map) -> Box<dyn Planner> {
+    Box::new(ActivePlanner::from_params(&map.planner))
 }
 
 fn spec() -> StudySpec {

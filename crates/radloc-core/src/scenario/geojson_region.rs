@@ -43,13 +43,19 @@ pub fn parse(text: &str) -> Result<Rings, String> {
                 metric |= p.get("metric").and_then(|v| v.as_bool()).unwrap_or(false);
             }
             if let Some(m) = &f.foreign_members {
-                metric |= m.get("radloc:metric").and_then(|v| v.as_bool()).unwrap_or(false);
+                metric |= m
+                    .get("radloc:metric")
+                    .and_then(|v| v.as_bool())
+                    .unwrap_or(false);
             }
             polygon_of(f.geometry.as_ref().ok_or("the feature has no geometry")?)?
         }
         GeoJson::FeatureCollection(fc) => {
             if let Some(m) = &fc.foreign_members {
-                metric |= m.get("radloc:metric").and_then(|v| v.as_bool()).unwrap_or(false);
+                metric |= m
+                    .get("radloc:metric")
+                    .and_then(|v| v.as_bool())
+                    .unwrap_or(false);
             }
             let polys: Vec<_> = fc
                 .features

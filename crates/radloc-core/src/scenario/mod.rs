@@ -10,8 +10,8 @@ pub mod raw;
 use crate::geometry::{CellGrid, GeometryError, Region};
 use crate::math::{Point, Real};
 use crate::physics::Source;
-pub use raw::RawScenario;
 use raw::RawRegionTable;
+pub use raw::RawScenario;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -170,6 +170,28 @@ pub enum EntropyScaling {
     MinMax,
 }
 
+/// The global planner's target rule (algorithm.md §5.5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TargetRule {
+    /// The paper's: the most curious unvisited cell.
+    MostCurious,
+    /// The unvisited cell of the lowest path cost.
+    Cheapest,
+    /// The unvisited cell of the highest curiosity per path cost.
+    CuriosityPerCost,
+}
+
+/// Where the global planner steers when the sub-goal is behind an obstacle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SteeringRule {
+    /// The farthest visible point of the shortest free path.
+    Lookahead,
+    /// The centre of the next cell on the A* path (algorithm.md §5.5).
+    NextCell,
+}
+
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct PlannerParams {
     pub switch_threshold: Real,
@@ -180,6 +202,11 @@ pub struct PlannerParams {
     pub entropy_scaling: EntropyScaling,
     pub eight_connected: bool,
     pub path_check_step: Real,
+    pub target: TargetRule,
+    pub steering: SteeringRule,
+    /// Largest robot-to-steering-point distance (m); None: no limit.
+    pub carrot: Option<Real>,
+    pub curiosity_cost: bool,
 }
 
 /// A validated scenario.
@@ -300,7 +327,11 @@ impl Scenario {
     }
 
     /// Validates a parsed scenario.
-    pub fn validate(raw: RawScenario, file: &str, base: Option<&Path>) -> Result<Self, ScenarioError> {
+    pub fn validate(
+        raw: RawScenario,
+        file: &str,
+        base: Option<&Path>,
+    ) -> Result<Self, ScenarioError> {
         let invalid = |m: String| ScenarioError::Invalid {
             file: file.into(),
             message: m,
@@ -314,11 +345,17 @@ impl Scenario {
                 })?;
                 match (t.boundary, t.geojson) {
                     (Some(_), Some(_)) => {
-                        return Err(invalid("region: give `boundary` or `geojson`, not both".into()));
+                        return Err(invalid(
+                            "region: give `boundary` or `geojson`, not both".into(),
+                        ));
                     }
                     (None, Some(p)) => {
                         let (b, mut o) = load_geojson(file, base, &p)?;
-                        o.extend(t.obstacles.iter().map(|r| r.iter().map(|&a| a.into()).collect()));
+                        o.extend(
+                            t.obstacles
+                                .iter()
+                                .map(|r| r.iter().map(|&a| a.into()).collect()),
+                        );
                         (b, o)
                     }
                     (Some(b), None) => (
@@ -331,12 +368,17 @@ impl Scenario {
                     (None, None) => return Err(invalid("region: missing `boundary`".into())),
                 }
             }
-            _ => return Err(invalid("region: expected a table or a GeoJSON file name".into())),
+            _ => {
+                return Err(invalid(
+                    "region: expected a table or a GeoJSON file name".into(),
+                ));
+            }
         };
-        let region = Region::new(&boundary, &obstacles).map_err(|source| ScenarioError::Geometry {
-            file: file.into(),
-            source,
-        })?;
+        let region =
+            Region::new(&boundary, &obstacles).map_err(|source| ScenarioError::Geometry {
+                file: file.into(),
+                source,
+            })?;
 
         // Sources.
         let mut sources = Vec::new();
@@ -446,7 +488,8 @@ impl Scenario {
                 StartSpec::Vertex(k)
             }
             toml::Value::Array(a) if a.len() == 2 => {
-                let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+                let num =
+                    |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
                 match (num(&a[0]), num(&a[1])) {
                     (Some(x), Some(y)) if region.is_free(Point::new(x, y)) => {
                         StartSpec::Position(Point::new(x, y))
@@ -473,7 +516,9 @@ impl Scenario {
 
         let s = &raw.survey;
         if s.min_samples_per_cell == 0 {
-            return Err(invalid("survey.min_samples_per_cell must be at least 1".into()));
+            return Err(invalid(
+                "survey.min_samples_per_cell must be at least 1".into(),
+            ));
         }
         let survey = SurveyParams {
             cell_size: positive("survey.cell_size", s.cell_size)?,
@@ -559,10 +604,36 @@ impl Scenario {
                 8 => true,
                 4 => false,
                 o => {
-                    return Err(invalid(format!("planner.neighbourhood must be 4 or 8, got {o}")));
+                    return Err(invalid(format!(
+                        "planner.neighbourhood must be 4 or 8, got {o}"
+                    )));
                 }
             },
             path_check_step: positive("planner.path_check_step", p.path_check_step)?,
+            target: match p.target.as_str() {
+                "most-curious" => TargetRule::MostCurious,
+                "cheapest" => TargetRule::Cheapest,
+                "curiosity-per-cost" => TargetRule::CuriosityPerCost,
+                o => {
+                    return Err(invalid(format!(
+                        "planner.target must be \"most-curious\", \"cheapest\" or \"curiosity-per-cost\", got {o:?}"
+                    )));
+                }
+            },
+            steering: match p.steering.as_str() {
+                "lookahead" => SteeringRule::Lookahead,
+                "next-cell" => SteeringRule::NextCell,
+                o => {
+                    return Err(invalid(format!(
+                        "planner.steering must be \"lookahead\" or \"next-cell\", got {o:?}"
+                    )));
+                }
+            },
+            carrot: {
+                let c = non_negative("planner.carrot", p.carrot)?;
+                (c > 0.0).then_some(c)
+            },
+            curiosity_cost: p.curiosity_cost,
         };
 
         let grid = CellGrid::new(&region, survey.cell_size);

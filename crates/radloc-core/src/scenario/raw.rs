@@ -239,6 +239,16 @@ pub struct RawPlanner {
     pub neighbourhood: u32,
     /// Spacing (m) at which an action's path is checked against the region.
     pub path_check_step: f64,
+    /// Global planner's target: "most-curious" (paper), "cheapest" (the
+    /// unvisited cell of lowest path cost) or "curiosity-per-cost".
+    pub target: String,
+    /// Steering behind obstacles: "lookahead" (farthest visible point of the
+    /// shortest free path) or "next-cell" (centre of the next A* cell).
+    pub steering: String,
+    /// Largest distance (m) from the robot to its steering point; 0: none.
+    pub carrot: f64,
+    /// Curiosity term δ·C̄/(C_j + ε) in the path cost (paper) or not.
+    pub curiosity_cost: bool,
 }
 
 impl Default for RawPlanner {
@@ -252,6 +262,10 @@ impl Default for RawPlanner {
             entropy_scaling: "max".into(),
             neighbourhood: 8,
             path_check_step: 0.05,
+            target: "most-curious".into(),
+            steering: "lookahead".into(),
+            carrot: 1.5,
+            curiosity_cost: true,
         }
     }
 }

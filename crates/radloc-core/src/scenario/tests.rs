@@ -73,28 +73,42 @@ fn obstacle_outside_boundary() {
 fn negative_rate_is_rejected() {
     let e = err_of(&minimal("[background]\nrate = -5.0\n"));
     assert!(e.contains("background.rate") && e.contains("-5"), "{e}");
-    let e = err_of(&minimal("[[sources]]\nposition = [5, 5]\nintensity = -1.0\n"));
+    let e = err_of(&minimal(
+        "[[sources]]\nposition = [5, 5]\nintensity = -1.0\n",
+    ));
     assert!(e.contains("sources[0]") && e.contains("intensity"), "{e}");
 }
 
 #[test]
 fn source_outside_boundary() {
-    let e = err_of(&minimal("[[sources]]\nposition = [15, 5]\nintensity = 100.0\n"));
+    let e = err_of(&minimal(
+        "[[sources]]\nposition = [15, 5]\nintensity = 100.0\n",
+    ));
     assert!(e.contains("outside the boundary"), "{e}");
 }
 
 #[test]
 fn overrides_apply_and_are_checked() {
-    let s = Scenario::load(None, &["filter.particles=2000".into(), "planner.a=0.5".into()]).unwrap();
+    let s = Scenario::load(
+        None,
+        &["filter.particles=2000".into(), "planner.a=0.5".into()],
+    )
+    .unwrap();
     assert_eq!(s.filter.particles, 2000);
     assert_eq!(s.planner.a, 0.5);
     let s = Scenario::load(None, &["detector.counts=poisson".into()]).unwrap();
     assert_eq!(s.detector.counts, CountModel::Poisson);
-    let e = Scenario::load(None, &["filter.nope=1".into()]).unwrap_err().to_string();
+    let e = Scenario::load(None, &["filter.nope=1".into()])
+        .unwrap_err()
+        .to_string();
     assert!(e.starts_with("--set") && e.contains("nope"), "{e}");
-    let e = Scenario::load(None, &["filter.particles".into()]).unwrap_err().to_string();
+    let e = Scenario::load(None, &["filter.particles".into()])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("KEY=VALUE"), "{e}");
-    let e = Scenario::load(None, &["filter.kappa=-1".into()]).unwrap_err().to_string();
+    let e = Scenario::load(None, &["filter.kappa=-1".into()])
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("filter.kappa"), "{e}");
 }
 
