@@ -201,13 +201,16 @@ impl Region {
         Point::new(c.x(), c.y())
     }
 
-    /// Inside the outer boundary, edge included (closed set).
+    /// Inside the outer boundary, edge included (closed set). A point within
+    /// [`EPS_GEOM`] of an edge counts as on it. This is the filter's hot
+    /// test (every source hypothesis after every jitter), so it is a direct
+    /// crossing-number test over the ring rather than the generic `geo` one.
     #[inline]
     pub fn in_boundary(&self, p: Point) -> bool {
         if p.x < self.min.x || p.x > self.max.x || p.y < self.min.y || p.y > self.max.y {
             return false;
         }
-        self.outer.coordinate_position(&Coord { x: p.x, y: p.y }) != CoordPos::Outside
+        ring_contains_closed(&self.boundary, p)
     }
 
     /// Inside or on the edge of obstacle `i`.
@@ -272,6 +275,35 @@ impl Region {
             _ => pts.windows(2).all(|w| self.segment_is_free(w[0], w[1])),
         }
     }
+}
+
+/// Whether `p` is inside the closed polygon `ring` (open ring, any
+/// orientation): within [`EPS_GEOM`] of an edge, or inside by the
+/// crossing-number rule.
+fn ring_contains_closed(ring: &[Point], p: Point) -> bool {
+    let n = ring.len();
+    let mut inside = false;
+    let mut a = ring[n - 1];
+    for &b in ring {
+        let ex = b.x - a.x;
+        let ey = b.y - a.y;
+        let cross = ex * (p.y - a.y) - ey * (p.x - a.x);
+        let len2 = ex * ex + ey * ey;
+        if cross * cross <= EPS_GEOM * EPS_GEOM * len2 {
+            let t = ex * (p.x - a.x) + ey * (p.y - a.y);
+            if t >= -EPS_GEOM * len2.sqrt() && t <= len2 + EPS_GEOM * len2.sqrt() {
+                return true;
+            }
+        }
+        if (a.y > p.y) != (b.y > p.y) {
+            let x = a.x + (p.y - a.y) * ex / ey;
+            if p.x < x {
+                inside = !inside;
+            }
+        }
+        a = b;
+    }
+    inside
 }
 
 fn orient(a: Point, b: Point, c: Point) -> Real {
@@ -441,6 +473,31 @@ mod tests {
         assert!(!r.in_boundary(Point::new(-0.1, 5.0)));
         assert!((r.area() - 100.0).abs() < 1e-12);
         assert!((r.free_area() - 96.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn fast_boundary_test_agrees_with_geo() {
+        let s = crate::scenario::Scenario::reference_site();
+        let r = &s.region;
+        let mut disagreements = 0;
+        for i in 0..200 {
+            for j in 0..150 {
+                let p = Point::new(-1.0 + i as f64 * 0.127, -1.0 + j as f64 * 0.1234);
+                let geo = r.outer.coordinate_position(&Coord { x: p.x, y: p.y }) != CoordPos::Outside;
+                if geo != r.in_boundary(p) {
+                    disagreements += 1;
+                }
+            }
+        }
+        assert_eq!(disagreements, 0);
+        // Vertices and edge points are inside (closed set).
+        for (k, &v) in r.boundary().iter().enumerate() {
+            assert!(r.in_boundary(v), "vertex {k}");
+            let w = r.boundary()[(k + 1) % r.boundary().len()];
+            assert!(r.in_boundary((v + w) * 0.5), "mid-edge {k}");
+            assert!(r.in_boundary(v * 0.3 + w * 0.7), "edge point {k}");
+        }
+        assert!(!r.in_boundary(Point::new(0.1, 2.3)));
     }
 
     #[test]

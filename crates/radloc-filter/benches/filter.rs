@@ -26,17 +26,12 @@ fn bench(c: &mut Criterion) {
         heading: None,
         cps: 900.0,
     };
-    // Correction only: keep N_eff above N_thr by resetting the weights.
     let base = filter();
+    // Correction only (no resampling), repeated on one filter: weights are
+    // renormalised every time, so this is the steady-state cost of §3.3.
+    let mut pf = filter();
     c.bench_function("correction N=1e4 (prior counts)", |b| {
-        b.iter_batched_ref(
-            || base.clone(),
-            |pf| {
-                // A huge threshold-free step: resample_threshold = 0 disables resampling.
-                black_box(pf.correct_only(black_box(&z)))
-            },
-            criterion::BatchSize::LargeInput,
-        )
+        b.iter(|| black_box(pf.correct_only(black_box(&z))))
     });
     c.bench_function("resample+regularise N=1e4 (prior counts)", |b| {
         b.iter_batched_ref(

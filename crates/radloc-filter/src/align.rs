@@ -100,13 +100,21 @@ pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut
             out[slot] = best_p[slot] as usize;
         }
     } else {
-        let mut src_used = vec![false; k];
-        let mut ref_used = vec![false; k];
+        // Greedy: the closest remaining (source, slot) pair first. k ≤ 64
+        // (validated r_max), so the used sets fit in bit masks.
+        let mut src_used = 0u64;
+        let mut ref_used = 0u64;
         for _ in 0..k {
             let mut bi = (0, 0);
             let mut bc = Real::INFINITY;
-            for a in (0..k).filter(|&a| !src_used[a]) {
-                for b in (0..k).filter(|&b| !ref_used[b]) {
+            for a in 0..k {
+                if src_used & (1 << a) != 0 {
+                    continue;
+                }
+                for b in 0..k {
+                    if ref_used & (1 << b) != 0 {
+                        continue;
+                    }
                     let c = cost(a, b);
                     if c < bc {
                         bc = c;
@@ -114,8 +122,8 @@ pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut
                     }
                 }
             }
-            src_used[bi.0] = true;
-            ref_used[bi.1] = true;
+            src_used |= 1 << bi.0;
+            ref_used |= 1 << bi.1;
             out[bi.1] = bi.0;
         }
     }

@@ -81,6 +81,8 @@ pub struct ParticleFilter {
     /// Bumped whenever the particles change (resampling).
     epoch: u64,
     reference_match: ReferenceMatch,
+    /// Buffers reused by resampling.
+    spare: Option<Box<(ParticleSet, ParticleSet)>>,
 }
 
 /// Draws the prior (algorithm.md §3.2) into a new particle set.
@@ -139,6 +141,8 @@ impl ParticleFilter {
     /// A filter over a given particle set with uniform weights.
     pub fn from_particles(cfg: FilterConfig, ps: ParticleSet, rng: RadRng) -> Self {
         let n = ps.len();
+        let r_max = ps.r_max();
+        let spare = || ParticleSet::zeros(n, r_max);
         Self {
             cfg,
             rng,
@@ -152,6 +156,7 @@ impl ParticleFilter {
             fallbacks: 0,
             epoch: 0,
             reference_match: ReferenceMatch::default(),
+            spare: Some(Box::new((spare(), spare()))),
         }
     }
 
@@ -211,7 +216,7 @@ impl ParticleFilter {
         let m = log_w.iter().copied().fold(Real::NEG_INFINITY, Real::max);
         let mut s = 0.0;
         for (wi, &l) in w.iter_mut().zip(log_w.iter()) {
-            *wi = (l - m).exp();
+            *wi = exp_or_zero(l - m);
             s += *wi;
         }
         let inv = 1.0 / s;
@@ -291,7 +296,11 @@ impl ParticleFilter {
         let u: Real = self.rng.random::<Real>() / n as Real;
         let idx = low_variance(&self.w, u);
         let ref_w: Vec<Real> = idx.iter().map(|&i| self.w[i]).collect();
-        let mut ps = self.ps.gather(&idx);
+        let (mut ps, mut spare) = *self
+            .spare
+            .take()
+            .unwrap_or_else(|| Box::new((ParticleSet::zeros(0, 1), ParticleSet::zeros(0, 1))));
+        self.ps.gather_into(&idx, &mut ps);
         let c = &self.cfg;
         let dissolved = jitter(&mut ps, &ref_w, &c.params, &c.region, &mut self.rng);
         let (births, deaths) = birth_death(
@@ -304,8 +313,10 @@ impl ParticleFilter {
             c.dead_time,
             &mut self.rng,
         );
-        ps.sort_by_count();
-        self.ps = ps;
+        ps.sort_by_count_into(&mut spare);
+        // ps now holds the sorted set; the old sets become the spare buffers.
+        let old = std::mem::replace(&mut self.ps, ps);
+        self.spare = Some(Box::new((old, spare)));
         self.epoch += 1;
         self.log_w.fill(-(n as Real).ln());
         self.w.fill(1.0 / n as Real);
@@ -371,7 +382,7 @@ impl ParticleFilter {
         let mut sl = 0.0;
         for &l in log_w.iter() {
             let d = l - m;
-            let e = d.exp();
+            let e = exp_or_zero(d);
             s += e;
             sl += e * d;
         }
@@ -410,6 +421,14 @@ impl ParticleFilter {
             })
             .collect()
     }
+}
+
+/// e^x for x ≤ 0, with the underflow range (x < −745.2, where e^x is 0 in
+/// f64) answered directly: libm's underflow path is slow, and most weights
+/// of a converged filter are there.
+#[inline(always)]
+fn exp_or_zero(x: Real) -> Real {
+    if x < -745.2 { 0.0 } else { x.exp() }
 }
 
 fn log_add_exp(a: Real, b: Real) -> Real {

@@ -48,6 +48,12 @@ impl ParticleSet {
     /// weights are equal (after the prior or a resampling): the caller
     /// must not hold per-particle data in the old order.
     pub fn sort_by_count(&mut self) {
+        self.sort_by_count_into(&mut Self::zeros(0, self.r_max));
+    }
+
+    /// [`Self::sort_by_count`] with a spare set whose buffers are reused
+    /// (it receives the old order).
+    pub fn sort_by_count_into(&mut self, spare: &mut Self) {
         let n = self.n;
         let mut buckets = vec![0usize; self.r_max + 2];
         for &r in &self.r {
@@ -62,13 +68,17 @@ impl ParticleSet {
             order[buckets[b]] = i;
             buckets[b] += 1;
         }
-        let mut sorted = self.gather(&order);
+        self.sort_by_count_with(&order, spare);
+    }
+
+    fn sort_by_count_with(&mut self, order: &[usize], spare: &mut Self) {
+        self.gather_into(order, spare);
         let mut active = vec![0usize; self.r_max];
         for (j, a) in active.iter_mut().enumerate() {
-            *a = sorted.r.iter().take_while(|&&r| r as usize > j).count();
+            *a = spare.r.iter().take_while(|&&r| r as usize > j).count();
         }
-        sorted.active = Some(active);
-        *self = sorted;
+        spare.active = Some(active);
+        std::mem::swap(self, spare);
     }
 
     /// Number of particles the rate loop visits in slot `j`.
@@ -236,8 +246,24 @@ impl ParticleSet {
     /// Copies the particles `idx` (in order) into a new set: the gather of
     /// resampling.
     pub fn gather(&self, idx: &[usize]) -> Self {
+        let mut out = Self::zeros(idx.len(), self.r_max);
+        self.gather_into(idx, &mut out);
+        out
+    }
+
+    /// [`Self::gather`] into `out`, reusing its buffers. Only the slots a
+    /// particle uses are copied; the others get intensity 0.
+    pub fn gather_into(&self, idx: &[usize], out: &mut Self) {
         let m = idx.len();
-        let mut out = Self::zeros(m, self.r_max);
+        let size = m * self.r_max;
+        out.n = m;
+        out.r_max = self.r_max;
+        out.active = None;
+        out.r.resize(m, 0);
+        out.bg.resize(m, 0.0);
+        out.sx.resize(size, 0.0);
+        out.sy.resize(size, 0.0);
+        out.sl.resize(size, 0.0);
         for (k, &i) in idx.iter().enumerate() {
             out.r[k] = self.r[i];
             out.bg[k] = self.bg[i];
@@ -245,13 +271,16 @@ impl ParticleSet {
         for j in 0..self.r_max {
             for (k, &i) in idx.iter().enumerate() {
                 let a = j * m + k;
-                let b = j * self.n + i;
-                out.sx[a] = self.sx[b];
-                out.sy[a] = self.sy[b];
-                out.sl[a] = self.sl[b];
+                if (self.r[i] as usize) > j {
+                    let b = j * self.n + i;
+                    out.sx[a] = self.sx[b];
+                    out.sy[a] = self.sy[b];
+                    out.sl[a] = self.sl[b];
+                } else {
+                    out.sl[a] = 0.0;
+                }
             }
         }
-        out
     }
 }
 
