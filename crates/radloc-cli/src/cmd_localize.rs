@@ -4,15 +4,15 @@ use crate::common::{RunArgs, ScenarioArgs};
 use crate::figures::draw_survey;
 use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::Result;
-use radloc_sim::csv_io::read_measurements;
 use radloc_sim::survey::{NoObserver, PlannerKind, RunSeed, replay};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Recorded measurements: CSV with columns t,x,y,cps (extra columns allowed).
-    #[arg(long, value_name = "FILE.csv")]
+    /// Recorded measurements: a CSV with columns t,x,y,cps (extra columns
+    /// allowed), or a session record of `radloc online --record`.
+    #[arg(long, value_name = "FILE")]
     pub measurements: PathBuf,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
@@ -24,7 +24,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<ExitCode> {
     let scenario = a.scenario.load()?;
-    let ms = read_measurements(&a.measurements)?;
+    let ms = radloc_online::read_measurements_any(&a.measurements, &scenario.region)?;
     let out = a.run.out_dir()?;
     let seed = RunSeed {
         seed: a.run.seed,

@@ -136,11 +136,10 @@ fn finish(
     expected: usize,
     wall: f64,
     threads: usize,
-    new_runs: usize,
     out: Option<&Path>,
     json: bool,
 ) -> Result<ExitCode> {
-    let report = StudyReport::new(spec, shard, records, expected, wall, threads, new_runs);
+    let report = StudyReport::new(spec, shard, records, expected, wall, threads);
     let with_paper = scenario.name == "reference-site";
     let mut table = render_table(&report.series, with_paper, &title(spec));
     table.push_str(&format!(
@@ -248,8 +247,14 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if let Some(e) = log_err.into_inner().unwrap_or_else(|e| e.into_inner()) {
         return Err(e).context("cannot append to runs.jsonl");
     }
-    let wall = t0.elapsed().as_secs_f64();
-    let new_runs = new.len();
+    // A resumed study's wall time includes the earlier sessions'.
+    let earlier = dir
+        .as_deref()
+        .and_then(|d| std::fs::read_to_string(d.join("study.json")).ok())
+        .and_then(|t| serde_json::from_str::<StudyReport>(&t).ok())
+        .map(|r| r.wall_time_s)
+        .unwrap_or(0.0);
+    let wall = earlier + t0.elapsed().as_secs_f64();
     let records = dedup_sorted(done.into_iter().chain(new).collect());
     finish(
         &spec,
@@ -259,7 +264,6 @@ pub fn run(a: Args) -> Result<ExitCode> {
         jobs.len(),
         wall,
         threads,
-        new_runs,
         dir.as_deref(),
         a.json,
     )
@@ -329,7 +333,6 @@ fn merge(m: MergeArgs, scenario_args: &ScenarioArgs) -> Result<ExitCode> {
         jobs.len(),
         wall,
         1,
-        records.len(),
         m.out.as_deref(),
         m.json,
     )

@@ -395,10 +395,11 @@ pub fn draw_study(dir: &Path, records: &[RunRecord], table_md: &str) -> Result<V
                 .iter()
                 .filter(|r| r.false_positives_by_iteration[t] > 0)
                 .count();
+            // A share (0..1): the figure shows it in %.
             fps.push(if alive.is_empty() {
                 0.0
             } else {
-                100.0 * with_fp as Real / alive.len() as Real
+                with_fp as Real / alive.len() as Real
             });
         }
         planners.push(PlannerStudy {

@@ -173,7 +173,6 @@ impl StudyReport {
         expected: usize,
         wall_time_s: f64,
         threads: usize,
-        new_runs: usize,
     ) -> Self {
         Self {
             spec: spec.clone(),
@@ -182,7 +181,7 @@ impl StudyReport {
             runs_expected: expected,
             wall_time_s,
             runs_per_second: if wall_time_s > 0.0 {
-                new_runs as f64 / wall_time_s
+                records.len() as f64 / wall_time_s
             } else {
                 0.0
             },
