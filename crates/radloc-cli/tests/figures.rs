@@ -19,8 +19,15 @@ fn survey(dir: &PathBuf, extra: &[&str]) -> serde_json::Value {
         "25,final",
     ];
     args.extend_from_slice(extra);
-    let out = Command::new(env!("CARGO_BIN_EXE_radloc")).args(&args).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(env!("CARGO_BIN_EXE_radloc"))
+        .args(&args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
 
@@ -34,7 +41,11 @@ fn survey_figures_decode_peak_at_s1_and_are_reported() {
     for stem in ["map", "progress", "snapshot-025", final_stem.as_str()] {
         let png = dir.join(format!("{stem}.png"));
         let img = image::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));
-        assert_eq!((img.width(), img.height()), (opts.width, opts.height), "{stem}");
+        assert_eq!(
+            (img.width(), img.height()),
+            (opts.width, opts.height),
+            "{stem}"
+        );
         let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
         roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{stem}.svg: {e}"));
     }
@@ -42,32 +53,51 @@ fn survey_figures_decode_peak_at_s1_and_are_reported() {
     // The heatmap pixel closest to the colour map's top lies within 1.5 m of S1.
     let site = Scenario::reference_site();
     let frame = map_frame(&site.region, &opts);
-    let img = image::open(dir.join(format!("{final_stem}.png"))).unwrap().to_rgb8();
-    let top = [HEATMAP_MAX_COLOUR.0, HEATMAP_MAX_COLOUR.1, HEATMAP_MAX_COLOUR.2];
+    let img = image::open(dir.join(format!("{final_stem}.png")))
+        .unwrap()
+        .to_rgb8();
+    let top = [
+        HEATMAP_MAX_COLOUR.0,
+        HEATMAP_MAX_COLOUR.1,
+        HEATMAP_MAX_COLOUR.2,
+    ];
     let mut best = (u32::MAX, Point::new(0.0, 0.0));
     for (x, y, px) in img.enumerate_pixels() {
         if !frame.contains_pixel(x as i32, y as i32) {
             continue;
         }
-        let d: u32 = (0..3).map(|k| (px.0[k] as i32 - top[k] as i32).pow(2) as u32).sum();
+        let d: u32 = (0..3)
+            .map(|k| (px.0[k] as i32 - top[k] as i32).pow(2) as u32)
+            .sum();
         if d < best.0 {
             best = (d, frame.pixel_centre(x as i32, y as i32));
         }
     }
     let s1 = site.sources[0].position;
-    assert!(best.1.dist(s1) <= 1.5, "brightest pixel at {:?}, {} m from S1", best.1, best.1.dist(s1));
+    assert!(
+        best.1.dist(s1) <= 1.5,
+        "brightest pixel at {:?}, {} m from S1",
+        best.1,
+        best.1.dist(s1)
+    );
 
     // The report names every estimated source and every true one.
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     let n = summary["estimated_sources"].as_array().unwrap().len();
     assert!(n > 0);
     for k in 1..=n {
-        assert!(html.contains(&format!("estimate #{k}")), "estimate #{k} missing");
+        assert!(
+            html.contains(&format!("estimate #{k}")),
+            "estimate #{k} missing"
+        );
     }
     for label in ["S1", "S2", "S3"] {
         assert!(html.contains(&format!("true {label}")), "{label} missing");
     }
-    assert!(!html.contains("http://") && !html.contains("https://"), "self-contained");
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "self-contained"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -483,7 +483,8 @@ mod tests {
         for i in 0..200 {
             for j in 0..150 {
                 let p = Point::new(-1.0 + i as f64 * 0.127, -1.0 + j as f64 * 0.1234);
-                let geo = r.outer.coordinate_position(&Coord { x: p.x, y: p.y }) != CoordPos::Outside;
+                let geo =
+                    r.outer.coordinate_position(&Coord { x: p.x, y: p.y }) != CoordPos::Outside;
                 if geo != r.in_boundary(p) {
                     disagreements += 1;
                 }

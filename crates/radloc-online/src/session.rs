@@ -19,7 +19,7 @@ use radloc_core::scenario::Scenario;
 use radloc_filter::Estimate;
 use radloc_planner::kinematics::arc_points;
 use radloc_planner::{Command, Mode, Planner};
-use radloc_sim::engine::{Engine, Outcome};
+use radloc_sim::engine::Engine;
 use radloc_sim::metrics::{IterationScore, LOCALIZATION_RADIUS, score_iteration};
 use radloc_sim::summary::Summary;
 use radloc_sim::survey::{
@@ -229,7 +229,7 @@ impl Session {
             .decision
             .clone()
             .expect("a session's engine has a planner");
-        let rec = record_of(&o, &z, pose, d.mode);
+        let rec = radloc_sim::survey::record_of(&o, &z, pose, d.mode);
         self.trajectory.push(pose);
         let valid: Vec<Point> = o
             .estimate
@@ -362,23 +362,4 @@ fn reject(error: String) -> Response {
 
 fn pose_of(z: &Measurement) -> Pose {
     Pose::new(z.x, z.y, z.heading.unwrap_or(0.0))
-}
-
-/// The record of one step, as the simulated survey writes it.
-fn record_of(o: &Outcome, z: &Measurement, pose: Pose, mode: Mode) -> IterationRecord {
-    IterationRecord {
-        iteration: o.info.iteration,
-        t: z.t,
-        pose,
-        cps: z.cps,
-        mode,
-        turn_in_place: o.decision.as_ref().is_some_and(|d| d.turn_in_place),
-        subgoal: o.decision.as_ref().and_then(|d| d.subgoal),
-        expected_count: o.estimate.expected_count,
-        count: o.estimate.count,
-        background: o.estimate.background,
-        sources: o.estimate.sources.clone(),
-        n_eff: o.info.n_eff,
-        resampled: o.info.resampled,
-    }
 }

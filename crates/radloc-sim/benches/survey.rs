@@ -20,12 +20,25 @@ fn bench(c: &mut Criterion) {
                 start_vertex: Some(2),
             };
             let planner = Box::new(ActivePlanner::from_params(&s.planner));
-            black_box(run_active(&s, &opts, planner, &mut NoObserver).unwrap().iterations())
+            black_box(
+                run_active(&s, &opts, planner, &mut NoObserver)
+                    .unwrap()
+                    .iterations(),
+            )
         })
     });
-    g.bench_function("systematic survey, reference site, N=1e4, one thread", |b| {
-        b.iter(|| black_box(run_systematic(&s, seed, seed, false, false, &mut NoObserver).unwrap().iterations()))
-    });
+    g.bench_function(
+        "systematic survey, reference site, N=1e4, one thread",
+        |b| {
+            b.iter(|| {
+                black_box(
+                    run_systematic(&s, seed, seed, false, false, &mut NoObserver)
+                        .unwrap()
+                        .iterations(),
+                )
+            })
+        },
+    );
     g.finish();
 }
 

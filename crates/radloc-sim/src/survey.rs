@@ -14,7 +14,7 @@ use radloc_core::scenario::{Scenario, StartSpec};
 use radloc_filter::{EstimatedSource, FilterError};
 use radloc_planner::kinematics::{arc, arc_points};
 use radloc_planner::systematic::systematic_samples;
-use radloc_planner::{Mode, Planner, Visits};
+use radloc_planner::{Command, Mode, Planner, Visits};
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
@@ -65,6 +65,9 @@ pub struct IterationRecord {
     pub sources: Vec<EstimatedSource>,
     pub n_eff: Real,
     pub resampled: bool,
+    /// The command chosen after this measurement (active surveys).
+    #[serde(default)]
+    pub command: Option<Command>,
 }
 
 /// What an observer sees after every iteration.
@@ -190,7 +193,8 @@ fn truth_labels(scenario: &Scenario, no_sources: bool) -> Vec<String> {
     }
 }
 
-fn record_of(o: &Outcome, z: &Measurement, pose: Pose, mode: Mode) -> IterationRecord {
+/// The record of one step: `mode` is used when no planner decided.
+pub fn record_of(o: &Outcome, z: &Measurement, pose: Pose, mode: Mode) -> IterationRecord {
     IterationRecord {
         iteration: o.info.iteration,
         t: z.t,
@@ -205,6 +209,7 @@ fn record_of(o: &Outcome, z: &Measurement, pose: Pose, mode: Mode) -> IterationR
         sources: o.estimate.sources.clone(),
         n_eff: o.info.n_eff,
         resampled: o.info.resampled,
+        command: o.decision.as_ref().map(|d| d.command),
     }
 }
 

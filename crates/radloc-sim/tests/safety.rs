@@ -1,0 +1,80 @@
+//! Hard safety over many seeded active surveys: every recorded position is
+//! free, every step's path (re-sampled here every 1 cm) stays in the free
+//! region, and every run ends with all cells visited, none capped. On the
+//! reference site and two harder scenarios (a 2.5 m corridor with a dead
+//! end, a region with many obstacles). A small particle count keeps the
+//! test fast; the planner's rules do not depend on it.
+
+use radloc_core::Scenario;
+use radloc_planner::active::ActivePlanner;
+use radloc_planner::kinematics::arc_points;
+use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active};
+use rayon::prelude::*;
+use std::path::Path;
+
+fn check_scenario(file: Option<&str>, runs: u64) {
+    let path = file.map(|f| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenarios")
+            .join(f)
+    });
+    let s = Scenario::load(path.as_deref(), &["filter.particles=300".into()]).unwrap();
+    let dt = s.detector.sample_period;
+    let results: Vec<(u64, usize)> = (0..runs)
+        .into_par_iter()
+        .map(|run| {
+            let opts = ActiveOptions {
+                seed: RunSeed { seed: 2026, run },
+                no_sources: false,
+                start_vertex: None,
+            };
+            let planner = Box::new(ActivePlanner::from_params(&s.planner));
+            let r = run_active(&s, &opts, planner, &mut NoObserver).unwrap();
+            assert_eq!(r.safety_violations, 0, "{}: run {run}", s.name);
+            assert!(
+                r.completed && !r.capped,
+                "{}: run {run} did not finish",
+                s.name
+            );
+            for rec in &r.records {
+                assert!(
+                    s.region.is_free(rec.pose.position()),
+                    "{}: run {run} at {:?}",
+                    s.name,
+                    rec.pose
+                );
+            }
+            for rec in &r.records[..r.records.len() - 1] {
+                let c = rec.command.expect("every step but the last has a command");
+                let pts = arc_points(rec.pose, c.v, c.omega, dt, 0.01);
+                assert!(
+                    s.region.path_is_free(&pts),
+                    "{}: run {run} step {}",
+                    s.name,
+                    rec.iteration
+                );
+            }
+            (run, r.iterations())
+        })
+        .collect();
+    let mean = results.iter().map(|r| r.1 as f64).sum::<f64>() / results.len() as f64;
+    eprintln!(
+        "{}: {} runs, mean {:.1} iterations, all safe and complete",
+        s.name, runs, mean
+    );
+}
+
+#[test]
+fn reference_site_200_runs() {
+    check_scenario(None, 200);
+}
+
+#[test]
+fn corridor_with_dead_end() {
+    check_scenario(Some("corridor.toml"), 200);
+}
+
+#[test]
+fn many_obstacles() {
+    check_scenario(Some("many-obstacles.toml"), 200);
+}
