@@ -11,7 +11,7 @@ use crate::resample::low_variance;
 use radloc_core::Region;
 use radloc_core::math::{Point, Real};
 use radloc_core::measurement::Measurement;
-use radloc_core::physics::{LN_2PI, RATE_FLOOR, Source};
+use radloc_core::physics::{LN_2PI, Source};
 use radloc_core::rng::RadRng;
 use radloc_core::scenario::{FilterParams, Scenario};
 use rand::RngExt;
@@ -203,22 +203,14 @@ impl ParticleFilter {
         let c0 = -0.5 * (LN_2PI + kappa_dt.ln());
         let inv2k = 0.5 / kappa_dt;
         let tau = c.dead_time;
-        for (a, &l) in acc.iter_mut().zip(rates.iter()) {
-            let ld = (l * (-tau * l).exp()).max(RATE_FLOOR);
-            let d = nu - ld;
-            *a += c0 - 0.5 * ld.ln() - d * d * inv2k / ld;
-        }
+        crate::simd::add_log_kernel(rates, acc, nu, tau, c0, inv2k);
     }
 
     /// Normalises log weights in place, writes linear weights, returns
     /// (logsumexp before normalising, N_eff).
     fn normalise(log_w: &mut [Real], w: &mut [Real]) -> (Real, Real) {
         let m = log_w.iter().copied().fold(Real::NEG_INFINITY, Real::max);
-        let mut s = 0.0;
-        for (wi, &l) in w.iter_mut().zip(log_w.iter()) {
-            *wi = exp_or_zero(l - m);
-            s += *wi;
-        }
+        let s = crate::simd::exp_shifted(log_w, w, m);
         let inv = 1.0 / s;
         let ls = s.ln();
         let mut sq = 0.0;
@@ -378,14 +370,7 @@ impl ParticleFilter {
         log_w.copy_from_slice(&self.log_w);
         self.add_log_kernel(p, nu, rates, log_w);
         let m = log_w.iter().copied().fold(Real::NEG_INFINITY, Real::max);
-        let mut s = 0.0;
-        let mut sl = 0.0;
-        for &l in log_w.iter() {
-            let d = l - m;
-            let e = exp_or_zero(d);
-            s += e;
-            sl += e * d;
-        }
+        let (s, sl) = crate::simd::entropy_sums(log_w, m);
         // w_i = e_i / s, ln w_i = d_i − ln s: H = ln s − Σ e_i d_i / s.
         s.ln() - sl / s
     }
@@ -421,14 +406,6 @@ impl ParticleFilter {
             })
             .collect()
     }
-}
-
-/// e^x for x ≤ 0, with the underflow range (x < −745.2, where e^x is 0 in
-/// f64) answered directly: libm's underflow path is slow, and most weights
-/// of a converged filter are there.
-#[inline(always)]
-fn exp_or_zero(x: Real) -> Real {
-    if x < -745.2 { 0.0 } else { x.exp() }
 }
 
 fn log_add_exp(a: Real, b: Real) -> Real {

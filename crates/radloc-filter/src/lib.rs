@@ -20,6 +20,7 @@ pub mod filter;
 pub mod particles;
 pub mod regularize;
 pub mod resample;
+pub mod simd;
 
 pub use estimate::{Estimate, EstimatedSource};
 pub use filter::{FilterConfig, FilterError, ParticleFilter, StepInfo, draw_prior};

@@ -5,7 +5,7 @@
 //! uses slots 0..r; the unused slots hold intensity 0 and contribute nothing.
 
 use radloc_core::math::{Point, Real};
-use radloc_core::physics::{RATE_FLOOR, Source};
+use radloc_core::physics::Source;
 
 /// N particles θ = (r, λ_B, x_1, y_1, λ_1, ..., x_r, y_r, λ_r).
 #[derive(Debug, Clone)]
@@ -238,9 +238,7 @@ impl ParticleSet {
     /// `p`, floored at [`RATE_FLOOR`].
     pub fn detected_rates_at(&self, p: Point, height: Real, tau: Real, out: &mut [Real]) {
         self.true_rates_at(p, height, self.max_count(), out);
-        for o in out.iter_mut() {
-            *o = (*o * (-tau * *o).exp()).max(RATE_FLOOR);
-        }
+        crate::simd::dead_time_in_place(out, tau);
     }
 
     /// Copies the particles `idx` (in order) into a new set: the gather of
