@@ -124,7 +124,10 @@ pub fn execute(
         })?;
     let data = Datasets::new(scenario, spec.seed);
     pool.install(|| {
+        // One job per task: runs differ in length, so fine-grained stealing
+        // keeps both cores busy to the end.
         jobs.par_iter()
+            .with_max_len(1)
             .map(|&job| {
                 let r =
                     run_job(scenario, spec, &data, planner, job).map_err(|e| StudyError::Run {
