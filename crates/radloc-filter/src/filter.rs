@@ -85,28 +85,41 @@ pub struct ParticleFilter {
     spare: Option<Box<(ParticleSet, ParticleSet)>>,
 }
 
+/// The prior probability of r sources (algorithm.md §3.2 Decision):
+/// P(r) ∝ r_max + 1 − r for r = 1..r_max, 0 otherwise.
+pub fn prior_count_probability(r: usize, r_max: usize) -> Real {
+    if r == 0 || r > r_max {
+        return 0.0;
+    }
+    let total = (r_max * (r_max + 1) / 2) as Real;
+    (r_max + 1 - r) as Real / total
+}
+
+/// The source count of the prior for a uniform draw `u` ∈ [0, 1): the
+/// inverse of its cumulative distribution.
+pub fn prior_count(u: Real, r_max: usize) -> usize {
+    let mut c = 0.0;
+    for r in 1..=r_max {
+        c += prior_count_probability(r, r_max);
+        if u < c {
+            return r;
+        }
+    }
+    r_max
+}
+
 /// Draws the prior (algorithm.md §3.2) into a new particle set.
 pub fn draw_prior(cfg: &FilterConfig, rng: &mut RadRng) -> ParticleSet {
     let p = &cfg.params;
     let n = p.particles;
     let rmax = p.max_sources;
     let mut ps = ParticleSet::zeros(n, rmax);
-    // P(r) ∝ r_max + 1 − r, r = 1..r_max.
-    let weights: Vec<Real> = (1..=rmax).map(|r| (rmax + 1 - r) as Real).collect();
-    let total: Real = weights.iter().sum();
+
     let gamma = Gamma::new(p.intensity_shape, p.intensity_scale).expect("validated parameters");
     let (min, max) = cfg.region.bbox();
     let mut sources = Vec::with_capacity(rmax);
     for i in 0..n {
-        let mut u: Real = rng.random::<Real>() * total;
-        let mut r = rmax;
-        for (k, &wk) in weights.iter().enumerate() {
-            if u < wk {
-                r = k + 1;
-                break;
-            }
-            u -= wk;
-        }
+        let r = prior_count(rng.random::<Real>(), rmax);
         let bg = rng.random_range(p.background_min..p.background_max);
         sources.clear();
         for _ in 0..r {
@@ -405,6 +418,61 @@ impl ParticleFilter {
                 out.iter().sum::<Real>() / m as Real
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_core::rng::{Stream, stream_rng};
+
+    #[test]
+    fn prior_count_by_hand() {
+        // r_max = 3: P = 3/6, 2/6, 1/6.
+        assert_eq!(prior_count_probability(1, 3), 0.5);
+        assert!((prior_count_probability(3, 3) - 1.0 / 6.0).abs() < 1e-15);
+        assert_eq!(prior_count_probability(0, 3), 0.0);
+        assert_eq!(prior_count(0.0, 3), 1);
+        assert_eq!(prior_count(0.49, 3), 1);
+        assert_eq!(prior_count(0.51, 3), 2);
+        assert_eq!(prior_count(0.83, 3), 2);
+        assert_eq!(prior_count(0.84, 3), 3);
+        assert_eq!(prior_count(0.999_999, 3), 3);
+        // r_max = 10: E[r] = Σ r (11 − r) / 55 = (605 − 385) / 55 = 4, and
+        // E[r²] = (11·385 − 3025) / 55 = 22, so sd(r) = √6.
+        let e: Real = (1..=10)
+            .map(|r| r as Real * prior_count_probability(r, 10))
+            .sum();
+        let e2: Real = (1..=10)
+            .map(|r| (r * r) as Real * prior_count_probability(r, 10))
+            .sum();
+        assert!((e - 4.0).abs() < 1e-12 && (e2 - 22.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn drawn_prior_has_the_papers_moments() {
+        let s = Scenario::load(None, &["filter.particles=20000".into()]).unwrap();
+        let cfg = FilterConfig::from_scenario(&s);
+        let ps = draw_prior(&cfg, &mut stream_rng(5, 0, Stream::Filter));
+        let n = ps.len() as Real;
+        let mean_r = ps.counts().iter().map(|&r| r as Real).sum::<Real>() / n;
+        // Standard error √6/√20000 = 0.017: four of them.
+        assert!((mean_r - 4.0).abs() < 0.07, "E[r] = {mean_r}");
+        let mean_bg = ps.backgrounds().iter().sum::<Real>() / n;
+        // U(250, 750): mean 500, sd 144, standard error 1.0.
+        assert!((mean_bg - 500.0).abs() < 4.0, "{mean_bg}");
+        let (mut sum_l, mut k) = (0.0, 0.0);
+        for i in 0..ps.len() {
+            for j in 0..ps.count(i) {
+                let src = ps.source(i, j);
+                assert!(s.region.in_boundary(Point::new(src.x, src.y)));
+                sum_l += src.intensity;
+                k += 1.0;
+            }
+        }
+        // Gamma(2, scale 12000): mean 24000, sd 16 971; about 80 000 draws,
+        // standard error 60 cps.
+        assert!((sum_l / k - 24_000.0).abs() < 300.0, "{}", sum_l / k);
     }
 }
 
