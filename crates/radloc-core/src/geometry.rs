@@ -320,6 +320,18 @@ fn segments_cross_properly(a: Point, b: Point, c: Point, d: Point) -> bool {
     ((o1 > e && o2 < -e) || (o1 < -e && o2 > e)) && ((o3 > e && o4 < -e) || (o3 < -e && o4 > e))
 }
 
+/// The counter-clockwise ring of the axis-aligned square with lower-left
+/// corner (x0, y0) and side `side` (m): a convenience for regions and
+/// obstacles built in code.
+pub fn square_ring(x0: Real, y0: Real, side: Real) -> Vec<Point> {
+    vec![
+        Point::new(x0, y0),
+        Point::new(x0 + side, y0),
+        Point::new(x0 + side, y0 + side),
+        Point::new(x0, y0 + side),
+    ]
+}
+
 /// A square grid of cells of side `size` anchored at the minimum corner of
 /// the region's bounding box (paper §"Control algorithm", algorithm.md §5.1).
 /// A cell is free when its centre is free ([`Region::is_free`]).
@@ -447,15 +459,7 @@ impl CellGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn square(x0: Real, y0: Real, s: Real) -> Vec<Point> {
-        vec![
-            Point::new(x0, y0),
-            Point::new(x0 + s, y0),
-            Point::new(x0 + s, y0 + s),
-            Point::new(x0, y0 + s),
-        ]
-    }
+    use square_ring as square;
 
     #[test]
     fn closed_boundary_open_obstacle_semantics() {

@@ -112,14 +112,7 @@ pub fn clearance_polygons(region: &Region, clearance: Real) -> Vec<ClearancePoly
 mod tests {
     use super::*;
 
-    fn square(x0: Real, y0: Real, s: Real) -> Vec<Point> {
-        vec![
-            Point::new(x0, y0),
-            Point::new(x0 + s, y0),
-            Point::new(x0 + s, y0 + s),
-            Point::new(x0, y0 + s),
-        ]
-    }
+    use crate::geometry::square_ring as square;
 
     #[test]
     fn shrinks_the_boundary_and_grows_the_obstacles() {

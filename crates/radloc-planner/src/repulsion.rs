@@ -66,14 +66,7 @@ fn near_box(ring: &[Point], p: Point, radius: Real, outer: bool) -> bool {
 mod tests {
     use super::*;
 
-    fn square(x0: Real, y0: Real, s: Real) -> Vec<Point> {
-        vec![
-            Point::new(x0, y0),
-            Point::new(x0 + s, y0),
-            Point::new(x0 + s, y0 + s),
-            Point::new(x0, y0 + s),
-        ]
-    }
+    use radloc_core::geometry::square_ring as square;
 
     #[test]
     fn zero_outside_the_radii() {

@@ -192,14 +192,7 @@ mod tests {
     use crate::world::Map;
     use radloc_core::scenario::Scenario;
 
-    fn square(x0: Real, y0: Real, s: Real) -> Vec<Point> {
-        vec![
-            Point::new(x0, y0),
-            Point::new(x0 + s, y0),
-            Point::new(x0 + s, y0 + s),
-            Point::new(x0, y0 + s),
-        ]
-    }
+    use radloc_core::geometry::square_ring as square;
 
     #[test]
     fn facing_a_wall_nothing_is_feasible() {

@@ -629,14 +629,7 @@ mod tests {
     use radloc_core::Scenario;
     use radloc_core::geometry::CellGrid;
 
-    fn square(x0: Real, y0: Real, s: Real) -> Vec<Point> {
-        vec![
-            Point::new(x0, y0),
-            Point::new(x0 + s, y0),
-            Point::new(x0 + s, y0 + s),
-            Point::new(x0, y0 + s),
-        ]
-    }
+    use radloc_core::geometry::square_ring as square;
 
     fn survey() -> SurveyParams {
         SurveyParams {
