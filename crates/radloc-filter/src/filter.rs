@@ -421,6 +421,17 @@ impl ParticleFilter {
     }
 }
 
+fn log_add_exp(a: Real, b: Real) -> Real {
+    if a == Real::NEG_INFINITY {
+        return b;
+    }
+    if b == Real::NEG_INFINITY {
+        return a;
+    }
+    let m = a.max(b);
+    m + ((a - m).exp() + (b - m).exp()).ln()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -474,15 +485,4 @@ mod tests {
         // standard error 60 cps.
         assert!((sum_l / k - 24_000.0).abs() < 300.0, "{}", sum_l / k);
     }
-}
-
-fn log_add_exp(a: Real, b: Real) -> Real {
-    if a == Real::NEG_INFINITY {
-        return b;
-    }
-    if b == Real::NEG_INFINITY {
-        return a;
-    }
-    let m = a.max(b);
-    m + ((a - m).exp() + (b - m).exp()).ln()
 }
