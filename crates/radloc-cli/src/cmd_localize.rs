@@ -52,9 +52,9 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     if a.run.json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
+        outln!("{}", serde_json::to_string_pretty(&s)?);
     } else {
-        print_summary(&s);
+        print_summary(&s)?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -121,7 +121,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     // On stdin/stdout the summary line has been sent already.
     if a.listen.is_some() {
         if a.run.json {
-            println!("{}", serde_json::to_string_pretty(&s)?);
+            outln!("{}", serde_json::to_string_pretty(&s)?);
         } else {
             print_summary(&s);
         }

@@ -36,20 +36,20 @@ pub fn run(a: Args) -> Result<ExitCode> {
             })).collect::<Vec<_>>(),
             "valid": true,
         });
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        println!("scenario   {} ({})", s.name, s.origin);
+        outln!("scenario   {} ({})", s.name, s.origin);
         if !s.description.is_empty() {
-            println!("           {}", s.description);
+            outln!("           {}", s.description);
         }
-        println!(
+        outln!(
             "area       {:.1} m² inside the boundary, {:.1} m² free",
             s.region.area(),
             s.region.free_area()
         );
-        println!("boundary   {} vertices", s.region.boundary().len());
+        outln!("boundary   {} vertices", s.region.boundary().len());
         let oa: Vec<String> = obstacle_areas.iter().map(|a| format!("{a:.2}")).collect();
-        println!(
+        outln!(
             "obstacles  {} ({} m²)",
             obstacle_areas.len(),
             if oa.is_empty() {
@@ -58,17 +58,17 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 oa.join(", ")
             }
         );
-        println!(
+        outln!(
             "cells      {} free at {} m",
             cells.len(),
             s.survey.cell_size
         );
         if s.sources.is_empty() {
-            println!("sources    none given");
+            outln!("sources    none given");
         } else {
-            println!("sources    {}", s.sources.len());
+            outln!("sources    {}", s.sources.len());
             for t in &s.sources {
-                println!(
+                outln!(
                     "  {:<4} ({:6.2}, {:6.2}) m  {:>9.0} cps at 1 m{}",
                     t.label,
                     t.position.x,
@@ -81,7 +81,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 );
             }
         }
-        println!("valid      yes");
+        outln!("valid      yes");
     }
     Ok(ExitCode::SUCCESS)
 }

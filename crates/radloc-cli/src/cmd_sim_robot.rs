@@ -85,11 +85,11 @@ pub fn run(a: Args) -> Result<ExitCode> {
             .with_context(|| format!("cannot write {}", p.display()))?;
     }
     if a.run.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print_summary(&summary);
         if let Some(dir) = &out {
-            println!("files      {}", dir.display());
+            outln!("files      {}", dir.display());
         }
     }
     Ok(ExitCode::SUCCESS)

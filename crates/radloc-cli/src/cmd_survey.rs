@@ -76,14 +76,14 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
     }
     if a.run.json {
-        println!("{}", serde_json::to_string_pretty(&s)?);
+        outln!("{}", serde_json::to_string_pretty(&s)?);
     } else {
-        print_summary(&s);
+        print_summary(&s)?;
         if let Some(dir) = &out {
-            println!("files      {}", dir.display());
+            outln!("files      {}", dir.display());
         }
         if let Some((files, t)) = &drawn {
-            println!("figures    {} files, drawn in {:.2} s", files.len(), t);
+            outln!("figures    {} files, drawn in {:.2} s", files.len(), t);
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -1,6 +1,23 @@
 //! `radloc`: active localization of multiple radiation sources with a
 //! particle filter (Lazna & Zalud). See `radloc --help`.
 
+/// `println!` that returns a closed stdout (e.g. `radloc ... | head`) as an
+/// error instead of panicking; `main` then exits quietly.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*).map_err(anyhow::Error::from)?
+    }};
+}
+
+/// `print!` counterpart of [`outln`].
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout(), $($arg)*).map_err(anyhow::Error::from)?
+    }};
+}
+
 mod cmd_localize;
 mod cmd_online;
 mod cmd_scenario;
@@ -52,9 +69,18 @@ fn main() -> ExitCode {
     };
     match result {
         Ok(code) => code,
+        Err(e) if broken_pipe(&e) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("radloc: error: {e:#}");
             ExitCode::from(2)
         }
     }
+}
+
+/// Whether the error is stdout closed by the reader.
+fn broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
 }

@@ -40,7 +40,7 @@ fn fmt_opt<T: std::fmt::Display>(v: Option<T>) -> String {
 }
 
 /// The terminal summary.
-pub fn print_summary(s: &Summary) {
+pub fn print_summary(s: &Summary) -> Result<()> {
     let state = if s.capped {
         "capped (not every cell visited)"
     } else if s.completed {
@@ -48,28 +48,32 @@ pub fn print_summary(s: &Summary) {
     } else {
         "all measurements used"
     };
-    println!(
+    outln!(
         "{} survey on {}, seed {}: {} iterations, {}",
-        s.planner, s.scenario, s.seed, s.iterations, state
+        s.planner,
+        s.scenario,
+        s.seed,
+        s.iterations,
+        state
     );
     if let Some(v) = s.start_vertex {
-        println!("start      boundary vertex {v}");
+        outln!("start      boundary vertex {v}");
     }
     let modes: Vec<String> = s
         .modes
         .iter()
         .map(|m| format!("{} {}", m.mode, m.iterations))
         .collect();
-    println!("modes      {}", modes.join(", "));
-    println!("cells      {}/{} visited", s.visited_cells, s.free_cells);
-    println!(
+    outln!("modes      {}", modes.join(", "));
+    outln!("cells      {}/{} visited", s.visited_cells, s.free_cells);
+    outln!(
         "estimate   E[r] = {:.3}, background {:.0} cps, {} source(s)",
         s.expected_source_count,
         s.estimated_background,
         s.estimated_sources.len()
     );
     for (k, e) in s.estimated_sources.iter().enumerate() {
-        println!(
+        outln!(
             "  #{:<2} ({:6.2}, {:6.2}) m  {:>8.0} cps at 1 m  var ({:.3}, {:.3}) m²  {}",
             k + 1,
             e.x,
@@ -81,9 +85,9 @@ pub fn print_summary(s: &Summary) {
         );
     }
     if let Some(truth) = &s.truth {
-        println!("truth      localized at the end / error / first localizing iteration / share");
+        outln!("truth      localized at the end / error / first localizing iteration / share");
         for t in truth {
-            println!(
+            outln!(
                 "  {:<4} ({:6.2}, {:6.2}) m  {:<3}  {:>7}  {:>5}  {:>5.1} %{}",
                 t.label,
                 t.x,
@@ -101,24 +105,25 @@ pub fn print_summary(s: &Summary) {
                 }
             );
         }
-        println!(
+        outln!(
             "           false positives at the end {}, duplicates {}, false positive rate {:.1} %",
             s.false_positives,
             s.duplicates,
             100.0 * s.false_positive_rate
         );
     } else {
-        println!(
+        outln!(
             "           false positives at the end: {}",
             s.false_positives
         );
     }
     if s.safety_violations > 0 {
-        println!(
+        outln!(
             "WARNING    {} steps left the free region",
             s.safety_violations
         );
     }
+    Ok(())
 }
 
 /// Figure options of `survey` and `localize`.
