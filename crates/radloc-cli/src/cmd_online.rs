@@ -123,7 +123,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         if a.run.json {
             outln!("{}", serde_json::to_string_pretty(&s)?);
         } else {
-            print_summary(&s);
+            print_summary(&s)?;
         }
     }
     Ok(ExitCode::SUCCESS)

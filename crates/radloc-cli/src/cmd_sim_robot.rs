@@ -87,7 +87,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if a.run.json {
         outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        print_summary(&summary);
+        print_summary(&summary)?;
         if let Some(dir) = &out {
             outln!("files      {}", dir.display());
         }
