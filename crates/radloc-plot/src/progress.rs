@@ -75,6 +75,32 @@ pub(crate) fn mode_colours(modes: &[String]) -> Vec<(String, RGBColor)> {
 }
 
 /// Runs of `Some` values as (x, y) polylines.
+/// One error series with gaps where it is None: lines for the runs of
+/// values, a dot for a single value between gaps.
+pub(crate) fn draw_error_series<DB: DrawingBackend>(
+    chart: &mut crate::chart::Chart<DB>,
+    f: &Fonts,
+    xs: &[f64],
+    values: &[Option<Real>],
+    c: RGBColor,
+) -> DrawResult {
+    for run in runs(xs, values) {
+        if run.len() == 1 {
+            chart.draw_series(std::iter::once(Circle::new(
+                run[0],
+                f.px(3.0).max(2.0) as i32,
+                c.filled(),
+            )))?;
+        } else {
+            chart.draw_series(LineSeries::new(
+                run,
+                c.stroke_width(f.px(2.2).max(1.0) as u32),
+            ))?;
+        }
+    }
+    Ok(())
+}
+
 pub(crate) fn runs(xs: &[f64], ys: &[Option<Real>]) -> Vec<Vec<(f64, f64)>> {
     let mut out = Vec::new();
     let mut cur = Vec::new();
@@ -253,21 +279,7 @@ impl Figure for ProgressFigure<'_> {
             ))?;
         }
         for (k, e) in d.errors.iter().enumerate() {
-            let c = series_colour(k);
-            for run in runs(&xs, &e.values) {
-                if run.len() == 1 {
-                    chart.draw_series(std::iter::once(Circle::new(
-                        run[0],
-                        f.px(3.0).max(2.0) as i32,
-                        c.filled(),
-                    )))?;
-                } else {
-                    chart.draw_series(LineSeries::new(
-                        run,
-                        c.stroke_width(f.px(2.2).max(1.0) as u32),
-                    ))?;
-                }
-            }
+            draw_error_series(&mut chart, f, &xs, &e.values, series_colour(k))?;
         }
 
         // Mode band.

@@ -14,7 +14,7 @@ use crate::error::DrawResult;
 use crate::font::{Fonts, text};
 use crate::legend::{Entry, draw_legend};
 use crate::marks::{BLACK as K, ESTIMATE, Mark, MarkSizes};
-use crate::progress::{ErrorSeries, iteration_range, runs, upper};
+use crate::progress::{ErrorSeries, draw_error_series, iteration_range, upper};
 use crate::render::{Figure, write_figure};
 use crate::{FigureOptions, PlotError, series_colour};
 
@@ -206,21 +206,7 @@ impl Figure for ErrorPattern<'_> {
             mesh(&mut chart, f, last.then_some("iteration"), true, 7, 5)?;
             y_title(root, &cells[2 * r], &chart, f, "error (m)")?;
             for (k, e) in p.mean_errors.iter().enumerate() {
-                let c = series_colour(k);
-                for run in runs(&xs, &e.values) {
-                    if run.len() == 1 {
-                        chart.draw_series(std::iter::once(Circle::new(
-                            run[0],
-                            f.px(3.0).max(2.0) as i32,
-                            c.filled(),
-                        )))?;
-                    } else {
-                        chart.draw_series(LineSeries::new(
-                            run,
-                            c.stroke_width(f.px(2.2).max(1.0) as u32),
-                        ))?;
-                    }
-                }
+                draw_error_series(&mut chart, f, &xs, &e.values, series_colour(k))?;
             }
             // False positives.
             let mut chart = ChartBuilder::on(&cells[2 * r + 1])
