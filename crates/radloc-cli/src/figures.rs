@@ -5,7 +5,6 @@
 use anyhow::{Context, Result};
 use radloc_core::Scenario;
 use radloc_core::math::{Point, Real};
-use radloc_filter::resample::low_variance;
 use radloc_plot::{
     CellSquare, ErrorSeries, Estimate, FalsePositiveMeasure, FigureImage, FigureOptions,
     GifOptions, GridField, LabelledPoint, MapData, PlannerStudy, ProgressData, Report,
@@ -137,10 +136,7 @@ impl FigureObserver {
         snap.field_label = "posterior mean count rate (cps, no dead time)".into();
         // Source hypotheses of particles drawn by weight.
         let ps = filter.particles();
-        let n = ps.len();
-        let picks = low_variance(filter.weights(), 0.5 / n as Real);
-        let step = (n / DOT_PARTICLES).max(1);
-        for &i in picks.iter().step_by(step) {
+        for i in filter.weighted_sample(DOT_PARTICLES) {
             for j in 0..ps.count(i) {
                 let s = ps.source(i, j);
                 snap.particles.push(Point::new(s.x, s.y));

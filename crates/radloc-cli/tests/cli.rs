@@ -233,24 +233,17 @@ fn localize_reproduces_the_survey_estimate() {
 
 #[test]
 fn closed_stdout_is_not_a_panic() {
-    use std::io::Read;
     use std::process::Stdio;
-    let mut child = Command::new(env!("CARGO_BIN_EXE_radloc"))
+    // A pipe whose reading end is closed before the command starts, as in
+    // `radloc scenario | true`: every write to stdout fails with EPIPE.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let out = Command::new(env!("CARGO_BIN_EXE_radloc"))
         .args(["scenario"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
+        .stdout(Stdio::from(writer))
+        .output()
         .unwrap();
-    // Close the reading end at once, as `radloc scenario | true` does.
-    drop(child.stdout.take());
-    let mut err = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
-    let status = child.wait().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("panicked"), "{err}");
-    assert!(status.success(), "{status:?}: {err}");
+    assert!(out.status.success(), "{:?}: {err}", out.status);
 }

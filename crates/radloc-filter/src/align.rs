@@ -168,43 +168,14 @@ pub fn align_subset(
     weights: &[Real],
     reference: usize,
 ) -> Alignment {
-    let k = ps.count(reference);
-    let mut al = Alignment {
-        k,
-        members: members.to_vec(),
-        perm: vec![0; members.len() * k],
-    };
-    match k {
-        0 => return al,
-        1 => return al, // one source: nothing to permute (perm is all 0)
-        _ => {}
-    }
-    let mut target = positions(ps, reference, k);
-    let mut src = [(0.0, 0.0); EXHAUSTIVE_MAX];
-    let mut src_big = vec![(0.0, 0.0); k];
-    for pass in 0..2 {
-        for (m, &i) in members.iter().enumerate() {
-            debug_assert_eq!(ps.count(i), k);
-            let out = &mut al.perm[m * k..(m + 1) * k];
-            if k <= EXHAUSTIVE_MAX {
-                for (j, s) in src.iter_mut().enumerate().take(k) {
-                    let q = ps.source(i, j);
-                    *s = (q.x, q.y);
-                }
-                match_sources(&src[..k], &target, out);
-            } else {
-                for (j, s) in src_big.iter_mut().enumerate() {
-                    let q = ps.source(i, j);
-                    *s = (q.x, q.y);
-                }
-                match_sources(&src_big, &target, out);
-            }
-        }
-        if pass == 0 {
-            target = mean_positions(ps, &al, weights);
-        }
-    }
-    al
+    align_subset_cached(
+        ps,
+        members,
+        weights,
+        reference,
+        0,
+        &mut ReferenceMatch::default(),
+    )
 }
 
 /// Pass-1 permutations (to the reference particle) of every particle with

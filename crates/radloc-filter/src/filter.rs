@@ -388,26 +388,22 @@ impl ParticleFilter {
         s.ln() - sl / s
     }
 
-    /// Entropy of the current weights.
-    pub fn entropy(&self) -> Real {
-        -self
-            .w
-            .iter()
-            .zip(&self.log_w)
-            .filter(|(w, _)| **w > 0.0)
-            .map(|(w, l)| w * l)
-            .sum::<Real>()
+    /// At most `m` particle indices drawn by weight: the low-variance
+    /// resampling pointers (u = 1/(2N)) thinned to `m` evenly spaced ones.
+    /// Deterministic, no random draw; for figures and summaries.
+    pub fn weighted_sample(&self, m: usize) -> Vec<usize> {
+        let n = self.ps.len();
+        let m = m.clamp(1, n);
+        let idx = low_variance(&self.w, 0.5 / n as Real);
+        (0..m).map(|k| idx[k * n / m]).collect()
     }
 
     /// Posterior mean of the true rate λ (no dead time) at each of `points`,
     /// using at most `max_particles` particles drawn systematically by
     /// weight (for maps of the radiation field).
     pub fn mean_true_rate_field(&self, points: &[Point], max_particles: usize) -> Vec<Real> {
-        let n = self.ps.len();
-        let m = max_particles.clamp(1, n);
-        let idx = low_variance(&self.w, 0.5 / m as Real * (m as Real / n as Real).min(1.0));
-        // Thin the N systematic picks to m evenly spaced ones.
-        let picked: Vec<usize> = (0..m).map(|k| idx[k * n / m]).collect();
+        let picked = self.weighted_sample(max_particles);
+        let m = picked.len();
         let sub = self.ps.gather(&picked);
         let mut out = vec![0.0; m];
         let slots = sub.max_count();

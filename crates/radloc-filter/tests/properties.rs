@@ -56,12 +56,10 @@ proptest! {
         cfg.params.resample_threshold = 250.0;
         let mut pf = ParticleFilter::new(cfg, stream_rng(seed, 0, Stream::Filter));
         check(&pf, &s)?;
-        let mut resampled = 0;
         for (k, (x, y, cps)) in readings.into_iter().enumerate() {
             let info = pf.step(&Measurement { t: k as f64, x, y, heading: None, cps }).unwrap();
             prop_assert!(info.n_eff.is_finite() && info.n_eff >= 1.0 - 1e-9);
             prop_assert!(info.log_relative_mean_weight.is_finite());
-            resampled += info.resampled as usize;
             check(&pf, &s)?;
             let e = pf.estimate();
             prop_assert!(e.expected_count.is_finite());
@@ -71,7 +69,6 @@ proptest! {
                 prop_assert!(h.x.is_finite() && h.y.is_finite() && h.var_x.is_finite() && h.var_y.is_finite());
             }
         }
-        let _ = resampled;
     }
 }
 
