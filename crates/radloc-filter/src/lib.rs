@@ -21,7 +21,9 @@ pub mod particles;
 pub mod regularize;
 pub mod resample;
 pub mod simd;
+pub mod view32;
 
 pub use estimate::{Estimate, EstimatedSource};
 pub use filter::{FilterConfig, FilterError, ParticleFilter, StepInfo, draw_prior};
 pub use particles::ParticleSet;
+pub use view32::View32;

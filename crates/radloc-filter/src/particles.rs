@@ -83,7 +83,7 @@ impl ParticleSet {
 
     /// Number of particles the rate loop visits in slot `j`.
     #[inline]
-    fn slot_len(&self, j: usize) -> usize {
+    pub(crate) fn slot_len(&self, j: usize) -> usize {
         match &self.active {
             Some(a) => a[j],
             None => self.n,

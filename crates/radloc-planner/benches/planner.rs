@@ -1,20 +1,30 @@
 //! Hot paths of the active planner at N = 10^4 on the reference site, with
 //! a posterior after 120 simulated readings along a lawn-mower line (so the
-//! source counts and weights are realistic): the entropy of the 5
-//! candidates (local planner), the curiosity of the 29 free cells (global
-//! planner, on one thread and over rayon, and the true rates alone, without
-//! the dead time's exponential), the navigation grid and one distance field.
+//! source counts and weights are realistic), all on one thread:
+//!
+//! * whole decisions of [`ActivePlanner::decide`]: a global one that
+//!   chooses a new sub-goal (the curiosity of the 29 free cells, the
+//!   search, the steering point, the candidates) and a local one (the
+//!   entropy of the 5 candidates); a decision that needed both would cost
+//!   their sum;
+//! * their kernels: the entropy of the 5 candidates and the curiosity of the
+//!   29 cells in single precision (as the planner runs them, the f32 copy
+//!   of the particles included), the f32 copy alone, and the f64
+//!   references;
+//! * the navigation grid and one distance field.
 
-use criterion::{Criterion, criterion_group, criterion_main};
-use radloc_core::math::{Point, Real};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use radloc_core::math::{Point, Pose, Real};
 use radloc_core::measurement::Measurement;
 use radloc_core::physics::{dead_time, expected_rate};
 use radloc_core::rng::{Stream, stream_rng};
 use radloc_core::scenario::Scenario;
+use radloc_filter::View32;
 use radloc_filter::{FilterConfig, ParticleFilter};
-use radloc_planner::global::{curiosity, curiosity_parallel};
-use radloc_planner::local::{EntropyScratch, entropies};
+use radloc_planner::global::curiosity;
+use radloc_planner::local::{entropies, estimate_sources, hypothetical_reading};
 use radloc_planner::navigation::NavGrid;
+use radloc_planner::{ActivePlanner, Map, Mode, Planner, Visits, World};
 use rand_distr::{Distribution, StandardNormal};
 use std::hint::black_box;
 
@@ -57,47 +67,102 @@ fn bench(c: &mut Criterion) {
     let pf = posterior(&s);
     let est = pf.peek_estimate();
     let cells = s.cells();
+    let map = Map::from_scenario(&s);
+
+    // Whole decisions. Global: the robot at (16, 11), heading west, in a
+    // visited cell, so the planner computes the curiosity and chooses a
+    // sub-goal. Local: the same place with its cell unvisited and the
+    // relative mean weight below ŵ_thr.
+    let pose = Pose {
+        x: 16.0,
+        y: 11.0,
+        heading: std::f64::consts::PI,
+    };
+    let here = map.cells.free_cell_of(pose.position());
+    let mut visited = Visits::new(map.cells.len(), map.survey.min_samples_per_cell);
+    for _ in 0..map.survey.min_samples_per_cell {
+        visited.record(here);
+    }
+    let unvisited = Visits::new(map.cells.len(), map.survey.min_samples_per_cell);
+    let step = pf.last_step().expect("the posterior has stepped");
+    let mut low = step;
+    low.log_relative_mean_weight = (0.1 as Real).ln();
+    let mut fresh = ActivePlanner::new();
+    fresh.prepare(&map);
+    let world = World {
+        map: &map,
+        filter: &pf,
+        estimate: &est,
+        step: &step,
+        pose,
+        visits: &visited,
+    };
+    assert_eq!(fresh.clone().decide(&world).mode, Mode::Global);
+    c.bench_function("decision, global with a new sub-goal N=1e4", |b| {
+        b.iter_batched(
+            || fresh.clone(),
+            |mut p| black_box(p.decide(black_box(&world))),
+            BatchSize::SmallInput,
+        )
+    });
+    let world = World {
+        step: &low,
+        visits: &unvisited,
+        ..world
+    };
+    assert_eq!(fresh.clone().decide(&world).mode, Mode::Local);
+    c.bench_function("decision, local N=1e4", |b| {
+        b.iter_batched(
+            || fresh.clone(),
+            |mut p| black_box(p.decide(black_box(&world))),
+            BatchSize::SmallInput,
+        )
+    });
+
+    // Kernels.
     let pts: Vec<Point> = (0..5)
         .map(|k| Point::new(10.0 + 0.2 * k as Real, 5.0))
         .collect();
-    let mut scratch = EntropyScratch::default();
+    let mut view = View32::default();
     let mut out = Vec::new();
     c.bench_function("entropy of 5 candidates N=1e4", |b| {
         b.iter(|| {
-            entropies(
-                &pf,
-                &est,
-                &s.detector,
-                black_box(&pts),
-                &mut scratch,
-                &mut out,
-            );
+            entropies(&pf, &est, &s.detector, black_box(&pts), &mut view, &mut out);
             black_box(out[0])
         })
     });
-    let mut rates = Vec::new();
     c.bench_function("curiosity of 29 cells N=1e4", |b| {
         b.iter(|| {
-            curiosity(&pf, black_box(cells.centres()), &mut rates, &mut out);
+            curiosity(&pf, black_box(cells.centres()), &mut view, &mut out);
             black_box(out[0])
         })
     });
-    let slots = pf.particles().max_count();
-    let mut tr = vec![0.0; pf.weights().len()];
-    c.bench_function("true rates only at 29 cells N=1e4", |b| {
+    c.bench_function("f32 copy of the particles N=1e4", |b| {
+        b.iter(|| view.load(black_box(&pf)))
+    });
+    let n = pf.weights().len();
+    let (mut rates, mut log_w) = (vec![0.0; n], vec![0.0; n]);
+    let sources = estimate_sources(&est);
+    c.bench_function("entropy of 5 candidates N=1e4 (f64 reference)", |b| {
         b.iter(|| {
-            for &p in cells.centres() {
-                pf.particles().true_rates_at(p, 0.5, slots, &mut tr);
+            let mut h = 0.0;
+            for &p in black_box(&pts) {
+                let nu = hypothetical_reading(&est, &sources, p, &s.detector);
+                h += pf.entropy_after(p, nu, &mut rates, &mut log_w);
             }
-            black_box(tr[0])
+            black_box(h)
         })
     });
-    c.bench_function("curiosity of 29 cells N=1e4 (rayon)", |b| {
+    c.bench_function("curiosity of 29 cells N=1e4 (f64 reference)", |b| {
         b.iter(|| {
-            curiosity_parallel(&pf, black_box(cells.centres()), &mut out);
-            black_box(out[0])
+            let mut sd = 0.0;
+            for &p in black_box(cells.centres()) {
+                sd += pf.detected_rate_spread(p, &mut rates).1;
+            }
+            black_box(sd)
         })
     });
+
     c.bench_function("navigation grid, reference site", |b| {
         b.iter(|| black_box(NavGrid::new(&s.region, 1.5, 1.0)))
     });

@@ -41,24 +41,14 @@
 //! [`TargetRule::CuriosityPerCost`] are study options.
 
 use crate::global::{self, GlobalOptions, NextBest, TargetRule};
-use crate::local::{self, EntropyScratch};
+use crate::local;
 use crate::navigation::{Field, NavGrid};
 use crate::repulsion::repulsion;
 use crate::safety::{self, Candidate};
 use crate::switch::{self, SwitchReason};
 use crate::world::{Command, Decision, Map, Mode, Planner, World};
 use radloc_core::math::{Point, Real};
-
-/// How the curiosity of the cells is computed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum CuriosityThreads {
-    /// On the calling thread (default: a study already runs one survey per
-    /// core).
-    #[default]
-    Single,
-    /// Cells shared out over the rayon pool (one survey at a time).
-    Rayon,
-}
+use radloc_filter::View32;
 
 /// Where the global planner steers when the straight segment to the
 /// sub-goal's centre leaves the free region.
@@ -122,7 +112,6 @@ pub struct ActiveStats {
 /// ```
 #[derive(Debug, Clone)]
 pub struct ActivePlanner {
-    threads: CuriosityThreads,
     steering: Steering,
     /// Longest distance (m) from the robot to the steering point; None: no limit.
     carrot: Option<Real>,
@@ -134,8 +123,8 @@ pub struct ActivePlanner {
     last_mode: Option<Mode>,
     /// Curiosity per free cell, from the last sub-goal choice.
     curiosity: Vec<Real>,
-    rates: Vec<Real>,
-    entropy: EntropyScratch,
+    /// The f32 copy of the particles the curiosity and entropy kernels read.
+    view: View32,
     candidates: Vec<Candidate>,
     f: Vec<Real>,
     points: Vec<Point>,
@@ -149,7 +138,6 @@ pub const DEFAULT_CARROT: Real = 1.5;
 impl Default for ActivePlanner {
     fn default() -> Self {
         Self {
-            threads: CuriosityThreads::default(),
             steering: Steering::default(),
             carrot: Some(DEFAULT_CARROT),
             target: TargetRule::default(),
@@ -159,8 +147,7 @@ impl Default for ActivePlanner {
             subgoal: None,
             last_mode: None,
             curiosity: Vec::new(),
-            rates: Vec::new(),
-            entropy: EntropyScratch::default(),
+            view: View32::default(),
             candidates: Vec::new(),
             f: Vec::new(),
             points: Vec::new(),
@@ -205,12 +192,6 @@ impl ActivePlanner {
                 p.obstacle_radius,
             ));
         }
-    }
-
-    /// Chooses how the curiosity is computed.
-    pub fn with_curiosity_threads(mut self, threads: CuriosityThreads) -> Self {
-        self.threads = threads;
-        self
     }
 
     /// Limits the distance from the robot to the steering point (m); the
@@ -268,19 +249,12 @@ impl ActivePlanner {
             });
         if !keep {
             if global::needs_curiosity(&map.cells, world.visits, robot) {
-                match self.threads {
-                    CuriosityThreads::Single => global::curiosity(
-                        world.filter,
-                        map.cells.centres(),
-                        &mut self.rates,
-                        &mut self.curiosity,
-                    ),
-                    CuriosityThreads::Rayon => global::curiosity_parallel(
-                        world.filter,
-                        map.cells.centres(),
-                        &mut self.curiosity,
-                    ),
-                }
+                global::curiosity(
+                    world.filter,
+                    map.cells.centres(),
+                    &mut self.view,
+                    &mut self.curiosity,
+                );
                 self.info.curiosity_computed = true;
                 self.stats.curiosity_passes += 1;
             }
@@ -402,7 +376,7 @@ impl Planner for ActivePlanner {
                     world.estimate,
                     &map.detector,
                     &self.points,
-                    &mut self.entropy,
+                    &mut self.view,
                     &mut self.f,
                 );
                 local::rescale(&mut self.f, map.planner.entropy_scaling);

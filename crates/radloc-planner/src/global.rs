@@ -3,7 +3,8 @@
 //!
 //! * **Curiosity** of free cell C_i: the weighted standard deviation over
 //!   the particles of the expected detected rate λ' (dead time included, at
-//!   detector height D) at the cell centre c_i ([`curiosity`]; cps).
+//!   detector height D) at the cell centre c_i ([`curiosity`]; cps; in
+//!   single precision, to about 1e-4 relative).
 //! * **Search** ([`cell_path`]): A* over the free cells, 8-connected (4 as
 //!   an option), moves only between free cells; entering cell j from cell i
 //!   costs ‖c_j − c_i‖ + δ·C̄/(C_j + ε) (m), with C̄ the mean curiosity over
@@ -30,43 +31,22 @@
 use crate::world::{Map, Visits};
 use radloc_core::geometry::CellGrid;
 use radloc_core::math::{Point, Real};
-use radloc_filter::ParticleFilter;
+use radloc_filter::{ParticleFilter, View32};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 /// Curiosity (cps) of every point of `centres`, into `out` (cleared
-/// first): the weighted sd of λ' over the particles. `scratch` holds N
-/// rates. One pass over the particles per point
-/// ([`ParticleFilter::detected_rate_spread`]).
+/// first): the weighted sd of λ' over the particles, in single precision
+/// through `view` (loaded here; [`radloc_filter::view32`]).
 pub fn curiosity(
     filter: &ParticleFilter,
     centres: &[Point],
-    scratch: &mut Vec<Real>,
+    view: &mut View32,
     out: &mut Vec<Real>,
 ) {
-    scratch.resize(filter.weights().len(), 0.0);
+    view.load(filter);
     out.clear();
-    out.extend(
-        centres
-            .iter()
-            .map(|&c| filter.detected_rate_spread(c, scratch).1),
-    );
-}
-
-/// As [`curiosity`], with the cells shared out over the rayon thread pool
-/// (one scratch buffer per worker). The result is identical.
-pub fn curiosity_parallel(filter: &ParticleFilter, centres: &[Point], out: &mut Vec<Real>) {
-    use rayon::prelude::*;
-    let n = filter.weights().len();
-    let v: Vec<Real> = centres
-        .par_iter()
-        .map_init(
-            || vec![0.0; n],
-            |scratch, &c| filter.detected_rate_spread(c, scratch).1,
-        )
-        .collect();
-    out.clear();
-    out.extend(v);
+    out.extend(centres.iter().map(|&c| view.spread_at(c).1));
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -505,15 +485,13 @@ mod tests {
         let det: Vec<Real> = lam.iter().map(|&l| l * (-2e-5 * l).exp()).collect();
         let mean = det.iter().sum::<Real>() / 3.0;
         let sd = (det.iter().map(|d| (d - mean) * (d - mean)).sum::<Real>() / 3.0).sqrt();
-        let mut scratch = Vec::new();
+        let mut view = View32::default();
         let mut out = Vec::new();
-        curiosity(&pf, &[c, Point::new(0.0, 0.0)], &mut scratch, &mut out);
-        assert!((out[0] - sd).abs() < 1e-9, "{} vs {sd}", out[0]);
+        curiosity(&pf, &[c, Point::new(0.0, 0.0)], &mut view, &mut out);
+        // Single precision: 1e-4 relative (radloc_filter::view32).
+        assert!((out[0] - sd).abs() < 1e-4 * sd, "{} vs {sd}", out[0]);
         // By hand: λ' = 396.813, 1266.636, 1490.459; mean 1051.302, sd 471.728.
         assert!((sd - 471.728).abs() < 0.001, "{sd}");
-        let mut par = Vec::new();
-        curiosity_parallel(&pf, &[c, Point::new(0.0, 0.0)], &mut par);
-        assert_eq!(out, par);
     }
 
     #[test]
@@ -536,9 +514,9 @@ mod tests {
         );
         let mut pf = ParticleFilter::from_particles(cfg, ps, stream_rng(1, 0, Stream::Filter));
         let c = Point::new(10.0, 6.0);
-        let mut scratch = Vec::new();
+        let mut view = View32::default();
         let mut out = Vec::new();
-        curiosity(&pf, &[c], &mut scratch, &mut out);
+        curiosity(&pf, &[c], &mut view, &mut out);
         let before = out[0];
         pf.step(&radloc_core::Measurement {
             t: 1.0,
@@ -552,9 +530,9 @@ mod tests {
         let det: [Real; 2] = [400.0 * (-0.008f64).exp(), 1300.0 * (-0.026f64).exp()];
         let m = w[0] * det[0] + w[1] * det[1];
         let sd = (w[0] * (det[0] - m).powi(2) + w[1] * (det[1] - m).powi(2)).sqrt();
-        curiosity(&pf, &[c], &mut scratch, &mut out);
+        curiosity(&pf, &[c], &mut view, &mut out);
         assert!(
-            (out[0] - sd).abs() < 1e-6 * sd.max(1.0),
+            (out[0] - sd).abs() < 1e-4 * sd.max(1.0),
             "{} vs {sd}",
             out[0]
         );

@@ -7,14 +7,16 @@
 //! r̂ = 0 the sum is empty and λ = λ̂_B, the estimated background). That
 //! reading is treated as a measurement: every particle is weighted with it
 //! on top of its current normalised weight, the weights are normalised and
-//! H(u) = −Σ w_i ln w_i ([`ParticleFilter::entropy_after`]). The lowest
+//! H(u) = −Σ w_i ln w_i ([`View32::entropy_after`], single-precision rates,
+//! to 1e-5 nats; [`ParticleFilter::entropy_after`] is the f64 reference).
+//! The lowest
 //! entropy wins. Entropies are rescaled ([`rescale`]): by the maximum
 //! (paper, f = H / max H) or, as an option, min–max.
 
 use radloc_core::math::{Point, Real};
 use radloc_core::physics::{Source, dead_time, expected_rate};
 use radloc_core::scenario::{DetectorParams, EntropyScaling};
-use radloc_filter::{Estimate, ParticleFilter};
+use radloc_filter::{Estimate, ParticleFilter, View32};
 
 /// The estimate's sources as plain [`Source`]s (all r̂ of them, valid or
 /// not: θ̂ is the whole estimate).
@@ -43,37 +45,23 @@ pub fn hypothetical_reading(
     )
 }
 
-/// Scratch of the entropy evaluation: two buffers of N values, kept by the
-/// planner so that a decision allocates nothing.
-#[derive(Debug, Clone, Default)]
-pub struct EntropyScratch {
-    rates: Vec<Real>,
-    log_w: Vec<Real>,
-}
-
-impl EntropyScratch {
-    fn fit(&mut self, n: usize) {
-        self.rates.resize(n, 0.0);
-        self.log_w.resize(n, 0.0);
-    }
-}
-
 /// Entropy H(u) after the hypothetical reading at each of `points`, into
-/// `out` (cleared first). One pass over the particles per point.
+/// `out` (cleared first). One pass over the particles per point, in single
+/// precision through `view` (loaded here; [`radloc_filter::view32`]).
 pub fn entropies(
     filter: &ParticleFilter,
     estimate: &Estimate,
     detector: &DetectorParams,
     points: &[Point],
-    scratch: &mut EntropyScratch,
+    view: &mut View32,
     out: &mut Vec<Real>,
 ) {
     out.clear();
-    scratch.fit(filter.weights().len());
+    view.load(filter);
     let sources = estimate_sources(estimate);
     for &p in points {
         let nu = hypothetical_reading(estimate, &sources, p, detector);
-        out.push(filter.entropy_after(p, nu, &mut scratch.rates, &mut scratch.log_w));
+        out.push(view.entropy_after(p, nu));
     }
 }
 
@@ -188,11 +176,12 @@ mod tests {
         );
         let pf = ParticleFilter::from_particles(cfg, ps, stream_rng(1, 0, Stream::Filter));
         let e = est(500.0, &[(5.0, 5.0, 5000.0)]);
-        let mut scratch = EntropyScratch::default();
+        let mut view = View32::default();
         let mut h = Vec::new();
         let pts = [Point::new(5.5, 5.0), Point::new(10.0, 5.0)];
-        entropies(&pf, &e, &s.detector, &pts, &mut scratch, &mut h);
+        entropies(&pf, &e, &s.detector, &pts, &mut view, &mut h);
         assert!(h[0] < 1e-6, "{h:?}");
-        assert!((h[1] - std::f64::consts::LN_2).abs() < 1e-9, "{h:?}");
+        // Single-precision rates: ln 2 to 1e-6.
+        assert!((h[1] - std::f64::consts::LN_2).abs() < 1e-6, "{h:?}");
     }
 }
