@@ -36,8 +36,22 @@
 //!   repulsion g then traps the robot in loops next to obstacles; with the
 //!   carrot f spans about 0.5.
 //!
-//! The global planner's target is the paper's (the most curious unvisited
-//! cell, [`TargetRule::MostCurious`]); [`TargetRule::Cheapest`] and
+//! A third departure, a default because the paper's own figure needs it:
+//!
+//! * **Curiosity ties** ([`DEFAULT_CURIOSITY_TIE`], 1 %): the target is the
+//!   most curious unvisited cell ([`TargetRule::MostCurious`]), but cells
+//!   within 1 % of the highest curiosity count as tied with it and the one
+//!   cheapest to reach wins. 1 % is about the Monte Carlo error of the
+//!   curiosity itself, so the exact rule's choice among them is noise; late
+//!   in a survey, when every unvisited cell reads background, it sent the
+//!   robot across the site for a cell 0.3 % more curious than its
+//!   neighbour. On the reference site (500 runs) the exact rule takes 311
+//!   iterations, 0.66 × the systematic survey, and finds S3 in 65 % of
+//!   runs; with the tolerance 303 (0.64 ×) and 60 %. `curiosity_tie = 0`
+//!   is the exact rule.
+//!
+//! [`TargetRule::MostCuriousAny`] (the paper's literal "highest-curiosity
+//! cell", visited or not), [`TargetRule::Cheapest`] and
 //! [`TargetRule::CuriosityPerCost`] are study options.
 
 use crate::global::{self, GlobalOptions, NextBest, TargetRule};
@@ -117,6 +131,7 @@ pub struct ActivePlanner {
     carrot: Option<Real>,
     target: TargetRule,
     curiosity_cost: bool,
+    curiosity_tie: Real,
     nav: Option<NavGrid>,
     field: Option<Field>,
     subgoal: Option<usize>,
@@ -135,6 +150,12 @@ pub struct ActivePlanner {
 /// Default longest distance from the robot to the steering point (m).
 pub const DEFAULT_CARROT: Real = 1.5;
 
+/// Default relative tolerance of curiosity ties in the target choice: about
+/// one Monte Carlo standard error of the curiosity at N = 10^4 (the
+/// bootstrap in `tests/closed_loop.rs` measured a median of 1.1 % for the
+/// most curious unvisited cell).
+pub const DEFAULT_CURIOSITY_TIE: Real = 0.01;
+
 impl Default for ActivePlanner {
     fn default() -> Self {
         Self {
@@ -142,6 +163,7 @@ impl Default for ActivePlanner {
             carrot: Some(DEFAULT_CARROT),
             target: TargetRule::default(),
             curiosity_cost: true,
+            curiosity_tie: DEFAULT_CURIOSITY_TIE,
             nav: None,
             field: None,
             subgoal: None,
@@ -170,6 +192,7 @@ impl ActivePlanner {
         Self::new()
             .with_target_rule(match p.target {
                 T::MostCurious => TargetRule::MostCurious,
+                T::MostCuriousAny => TargetRule::MostCuriousAny,
                 T::Cheapest => TargetRule::Cheapest,
                 T::CuriosityPerCost => TargetRule::CuriosityPerCost,
             })
@@ -179,6 +202,7 @@ impl ActivePlanner {
             })
             .with_carrot(p.carrot)
             .with_curiosity_cost(p.curiosity_cost)
+            .with_curiosity_tie(p.curiosity_tie)
     }
 
     /// Builds what the planner would otherwise build at its first need (the
@@ -210,6 +234,13 @@ impl ActivePlanner {
     /// Turns the curiosity term of the path cost on (paper) or off.
     pub fn with_curiosity_cost(mut self, on: bool) -> Self {
         self.curiosity_cost = on;
+        self
+    }
+
+    /// Sets the relative tolerance of curiosity ties in the target choice
+    /// ([`GlobalOptions::curiosity_tie`]).
+    pub fn with_curiosity_tie(mut self, tie: Real) -> Self {
+        self.curiosity_tie = tie;
         self
     }
 
@@ -262,6 +293,7 @@ impl ActivePlanner {
                 eight_connected: map.planner.eight_connected,
                 target: self.target,
                 curiosity_cost: self.curiosity_cost,
+                curiosity_tie: self.curiosity_tie,
             };
             let nb = global::next_best_cell_with(
                 &map.cells,
@@ -270,6 +302,35 @@ impl ActivePlanner {
                 &self.curiosity,
                 &opts,
             );
+            if std::env::var_os("RADLOC_TRACE").is_some() && self.info.curiosity_computed {
+                let mut idx: Vec<usize> = (0..self.curiosity.len())
+                    .filter(|&k| !world.visits.is_visited(k))
+                    .collect();
+                idx.sort_by(|&a, &b| self.curiosity[b].total_cmp(&self.curiosity[a]));
+                let mean = self.curiosity.iter().sum::<Real>() / self.curiosity.len() as Real;
+                let top: Vec<String> = idx
+                    .iter()
+                    .take(6)
+                    .map(|&k| {
+                        format!(
+                            "{}:{:.2}@{:.1}m",
+                            k,
+                            self.curiosity[k] / mean,
+                            robot.dist(map.cells.centres()[k])
+                        )
+                    })
+                    .collect();
+                eprintln!(
+                    "CUR {} robot=({:.1},{:.1}) mean={:.1} unvisited={} top {:?} -> {:?}",
+                    world.step.iteration,
+                    robot.x,
+                    robot.y,
+                    mean,
+                    idx.len(),
+                    top,
+                    nb.as_ref().map(|n| (n.cell, n.target, n.path.len()))
+                );
+            }
             self.subgoal = nb.as_ref().map(|n| n.cell);
             if nb.is_some() {
                 self.stats.subgoals += 1;
@@ -430,6 +491,17 @@ mod tests {
             log_relative_mean_weight: log_rel,
             moves: MoveCounts::default(),
         }
+    }
+
+    #[test]
+    fn scenario_defaults_are_the_planner_defaults() {
+        let from = ActivePlanner::from_params(&Scenario::reference_site().planner);
+        let new = ActivePlanner::new();
+        assert_eq!(from.steering, new.steering);
+        assert_eq!(from.carrot, new.carrot);
+        assert_eq!(from.target, new.target);
+        assert_eq!(from.curiosity_cost, new.curiosity_cost);
+        assert_eq!(from.curiosity_tie, new.curiosity_tie);
     }
 
     fn setup() -> (Scenario, Map, ParticleFilter) {

@@ -181,9 +181,15 @@ pub struct NextBest {
 /// Which unvisited cell the global planner's search aims at.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TargetRule {
-    /// algorithm.md §5.5 (paper): the most curious unvisited cell.
+    /// algorithm.md §5.5 (Decision): the most curious unvisited cell.
     #[default]
     MostCurious,
+    /// The paper's words ("an optimal path from the current position to
+    /// the highest-curiosity cell"): the most curious free cell, visited or
+    /// not; the next-best cell is the first unvisited one on the path to
+    /// it. When that path holds none, [`TargetRule::MostCurious`] (study
+    /// option).
+    MostCuriousAny,
     /// The unvisited cell of the lowest path cost (study option).
     Cheapest,
     /// The unvisited cell of the highest curiosity per path cost, C_j /
@@ -200,6 +206,10 @@ pub struct GlobalOptions {
     /// Add the curiosity term δ·C̄/(C_j + ε) to the step cost (paper);
     /// false: plain distances (study option).
     pub curiosity_cost: bool,
+    /// [`TargetRule::MostCurious`]: unvisited cells whose curiosity is
+    /// within this fraction of the highest are tied with it, and the one of
+    /// lowest path cost is the target (0: exact ties, broken by distance).
+    pub curiosity_tie: Real,
 }
 
 impl GlobalOptions {
@@ -209,6 +219,7 @@ impl GlobalOptions {
             eight_connected,
             target: TargetRule::MostCurious,
             curiosity_cost: true,
+            curiosity_tie: 0.0,
         }
     }
 }
@@ -250,6 +261,18 @@ fn costs_from(
         }
     }
     (g, parent)
+}
+
+/// The path from `start` to `goal` along Dijkstra's parent pointers.
+fn path_from_parents(parent: &[usize], start: usize, goal: usize) -> Vec<usize> {
+    let mut path = vec![goal];
+    let mut k = goal;
+    while k != start {
+        k = parent[k];
+        path.push(k);
+    }
+    path.reverse();
+    path
 }
 
 /// Whether [`next_best_cell`] needs the curiosity: false when the robot's
@@ -319,21 +342,53 @@ pub fn next_best_cell_with(
             })
             .expect("some cell is unvisited")
     };
+    // The most curious unvisited cell (ties to the nearer, then the lower
+    // index) and the path to it.
+    let most_curious = |candidates: &mut dyn Iterator<Item = usize>| {
+        candidates
+            .max_by(|&a, &b| {
+                curiosity[a]
+                    .total_cmp(&curiosity[b])
+                    .then(robot.dist2(c[b]).total_cmp(&robot.dist2(c[a])))
+                    .then(b.cmp(&a))
+            })
+            .expect("some cell is free")
+    };
+    let towards_most_curious_unvisited = || {
+        let target = most_curious(&mut unvisited());
+        (
+            target,
+            path_with_penalties(cells, &penalty, start, target, opts.eight_connected),
+        )
+    };
     let (target, path) = match opts.target {
-        TargetRule::MostCurious => {
-            // Ties to the nearer, then the lower index.
-            let target = unvisited()
-                .max_by(|&a, &b| {
-                    curiosity[a]
-                        .total_cmp(&curiosity[b])
-                        .then(robot.dist2(c[b]).total_cmp(&robot.dist2(c[a])))
-                        .then(b.cmp(&a))
-                })
-                .expect("some cell is unvisited");
-            (
-                target,
-                path_with_penalties(cells, &penalty, start, target, opts.eight_connected),
-            )
+        TargetRule::MostCurious if opts.curiosity_tie > 0.0 => {
+            let top = curiosity[most_curious(&mut unvisited())];
+            let floor = (1.0 - opts.curiosity_tie) * top;
+            let (cost, parent) = costs_from(cells, &penalty, start, opts.eight_connected);
+            let best = unvisited()
+                .filter(|&k| curiosity[k] >= floor && cost[k].is_finite())
+                .min_by(|&a, &b| {
+                    cost[a]
+                        .total_cmp(&cost[b])
+                        .then(curiosity[b].total_cmp(&curiosity[a]))
+                        .then(a.cmp(&b))
+                });
+            match best {
+                Some(t) => (t, Some(path_from_parents(&parent, start, t))),
+                None => towards_most_curious_unvisited(),
+            }
+        }
+        TargetRule::MostCurious => towards_most_curious_unvisited(),
+        TargetRule::MostCuriousAny => {
+            // The paper's words: the path to the highest-curiosity cell,
+            // visited or not; when it holds no unvisited cell, the rule
+            // above.
+            let target = most_curious(&mut (0..cells.len()));
+            match path_with_penalties(cells, &penalty, start, target, opts.eight_connected) {
+                Some(p) if p.iter().any(|&k| !visits.is_visited(k)) => (target, Some(p)),
+                _ => towards_most_curious_unvisited(),
+            }
         }
         rule => {
             let (cost, parent) = costs_from(cells, &penalty, start, opts.eight_connected);
@@ -345,16 +400,7 @@ pub fn next_best_cell_with(
                 .filter(|&k| cost[k].is_finite())
                 .max_by(|&a, &b| score(a).total_cmp(&score(b)).then(b.cmp(&a)));
             match best {
-                Some(t) => {
-                    let mut path = vec![t];
-                    let mut k = t;
-                    while k != start {
-                        k = parent[k];
-                        path.push(k);
-                    }
-                    path.reverse();
-                    (t, Some(path))
-                }
+                Some(t) => (t, Some(path_from_parents(&parent, start, t))),
                 None => (nearest(), None),
             }
         }
@@ -364,7 +410,7 @@ pub fn next_best_cell_with(
             let cell = *path
                 .iter()
                 .find(|&&k| !visits.is_visited(k))
-                .expect("the target is unvisited");
+                .expect("the path holds an unvisited cell");
             Some(NextBest {
                 cell,
                 target: Some(target),
@@ -668,6 +714,74 @@ mod tests {
             }
         }
         assert_eq!(next_best_cell(&g, &v, robot, &cur, true), None);
+    }
+
+    #[test]
+    fn curiosity_ties_go_to_the_cheapest_cell() {
+        // Robot in the visited cell (0, 0); the most curious unvisited cell
+        // (4, 2) is far, (1, 0) next door is 0.5 % less curious. Every other
+        // cell is dull (0.2) and expensive to enter.
+        let (_r, g) = walled();
+        let mut v = Visits::new(g.len(), 3);
+        for _ in 0..3 {
+            v.record(Some(cell(&g, 0, 0)));
+        }
+        let mut cur = vec![0.2; g.len()];
+        cur[cell(&g, 4, 2)] = 1.0;
+        cur[cell(&g, 1, 0)] = 0.995;
+        let robot = Point::new(1.5, 1.5);
+        let opts = |tie| GlobalOptions {
+            curiosity_tie: tie,
+            ..GlobalOptions::paper(true)
+        };
+        // Exact rule: the far cell is the target; the path's first
+        // unvisited cell is on the way.
+        let nb = next_best_cell_with(&g, &v, robot, &cur, &opts(0.0)).unwrap();
+        assert_eq!(nb.target, Some(cell(&g, 4, 2)));
+        // 1 % tolerance: both are tied and the neighbour is cheaper.
+        let nb = next_best_cell_with(&g, &v, robot, &cur, &opts(0.01)).unwrap();
+        assert_eq!(nb.target, Some(cell(&g, 1, 0)));
+        assert_eq!(nb.cell, cell(&g, 1, 0));
+        assert_eq!(nb.path, vec![cell(&g, 0, 0), cell(&g, 1, 0)]);
+        // A gap wider than the tolerance is not a tie.
+        cur[cell(&g, 1, 0)] = 0.98;
+        let nb = next_best_cell_with(&g, &v, robot, &cur, &opts(0.01)).unwrap();
+        assert_eq!(nb.target, Some(cell(&g, 4, 2)));
+    }
+
+    #[test]
+    fn most_curious_any_aims_at_visited_cells_too() {
+        // The most curious cell (4, 0) is visited: the target is still it,
+        // the next-best cell the first unvisited one on the path to it,
+        // (1, 1) on (0,0) (1,1) (2,2) (3,1) (4,0).
+        let (_r, g) = walled();
+        let mut v = Visits::new(g.len(), 3);
+        for (i, j) in [(0, 0), (4, 0)] {
+            for _ in 0..3 {
+                v.record(Some(cell(&g, i, j)));
+            }
+        }
+        let mut cur = vec![1.0; g.len()];
+        cur[cell(&g, 4, 0)] = 10.0;
+        cur[cell(&g, 0, 2)] = 5.0;
+        let robot = Point::new(1.0, 1.0);
+        let any = GlobalOptions {
+            target: TargetRule::MostCuriousAny,
+            ..GlobalOptions::paper(true)
+        };
+        let nb = next_best_cell_with(&g, &v, robot, &cur, &any).unwrap();
+        assert_eq!(nb.target, Some(cell(&g, 4, 0)));
+        assert_eq!(nb.cell, cell(&g, 1, 1));
+        // With every cell of that path visited, the most curious unvisited
+        // cell (0, 2) is the target.
+        for (i, j) in [(1, 1), (2, 2), (3, 1)] {
+            for _ in 0..3 {
+                v.record(Some(cell(&g, i, j)));
+            }
+        }
+        let nb = next_best_cell_with(&g, &v, robot, &cur, &any).unwrap();
+        assert_eq!(nb.target, Some(cell(&g, 0, 2)));
+        assert_eq!(nb.cell, cell(&g, 0, 1));
     }
 
     #[test]

@@ -63,6 +63,12 @@ fn localized(est: &radloc_filter::Estimate, s: &Source) -> bool {
 
 /// One closed-loop run; panics if the robot leaves the free region.
 fn run(s: &Scenario, seed: u64) -> Run {
+    run_with(s, seed, &mut |_, _, _| {})
+}
+
+/// [`run`], calling `hook(t, filter, visits)` after every decision that
+/// computed the curiosity.
+fn run_with(s: &Scenario, seed: u64, hook: &mut dyn FnMut(usize, &ParticleFilter, &Visits)) -> Run {
     let map = Map::from_scenario(s);
     let truth = s.true_sources();
     let mut pf = ParticleFilter::new(
@@ -151,6 +157,9 @@ fn run(s: &Scenario, seed: u64) -> Run {
             visits: &visits,
         });
         let el = t0.elapsed();
+        if planner.last_info().curiosity_computed {
+            hook(t, &pf, &visits);
+        }
         let kind = match (d.mode, planner.last_info().curiosity_computed) {
             (Mode::Local, _) => 0,
             (_, true) => 1,
@@ -353,4 +362,88 @@ fn study_reference_site() {
             q(1.0)
         );
     }
+}
+
+/// The Monte Carlo error of the curiosity (the figure behind the default
+/// `planner.curiosity_tie`): at every decision of seed 1 that computes the
+/// curiosity, 40 bootstrap resamples of the particles (multinomial, by
+/// weight) give 40 curiosities per cell; reported are the relative sd
+/// over the resamples for the most curious unvisited cell, and the median
+/// over the unvisited cells.
+/// `cargo test --release -p radloc-planner --test closed_loop -- --ignored curiosity_monte_carlo --nocapture`
+#[test]
+#[ignore]
+fn curiosity_monte_carlo_error() {
+    use radloc_filter::View32;
+    use rand::RngExt;
+    let s = scenario("reference-site", &[]);
+    let map = Map::from_scenario(&s);
+    let mut rng = stream_rng(99, 0, Stream::Filter);
+    let mut view = View32::default();
+    let (mut top_errs, mut median_errs) = (Vec::new(), Vec::new());
+    run_with(&s, 1, &mut |t, pf, visits| {
+        let w = pf.weights();
+        let mut cdf = Vec::with_capacity(w.len());
+        let mut acc = 0.0;
+        for &wi in w {
+            acc += wi;
+            cdf.push(acc);
+        }
+        let unvisited: Vec<usize> = (0..map.cells.len())
+            .filter(|&k| !visits.is_visited(k))
+            .collect();
+        let mut full = Vec::new();
+        radloc_planner::global::curiosity(pf, map.cells.centres(), &mut view, &mut full);
+        let top = *unvisited
+            .iter()
+            .max_by(|&&a, &&b| full[a].total_cmp(&full[b]))
+            .expect("an unvisited cell");
+        let mut samples = vec![Vec::new(); map.cells.len()];
+        let mut out = Vec::new();
+        for _ in 0..40 {
+            let idx: Vec<usize> = (0..w.len())
+                .map(|_| {
+                    let u: Real = rng.random::<Real>() * acc;
+                    cdf.partition_point(|&c| c < u).min(w.len() - 1)
+                })
+                .collect();
+            let boot = ParticleFilter::from_particles(
+                pf.config().clone(),
+                pf.particles().gather(&idx),
+                stream_rng(0, 0, Stream::Filter),
+            );
+            radloc_planner::global::curiosity(&boot, map.cells.centres(), &mut view, &mut out);
+            for (k, &c) in out.iter().enumerate() {
+                samples[k].push(c);
+            }
+        }
+        let rel = |k: usize| {
+            let v = &samples[k];
+            let m = v.iter().sum::<Real>() / v.len() as Real;
+            let sd =
+                (v.iter().map(|x| (x - m).powi(2)).sum::<Real>() / (v.len() - 1) as Real).sqrt();
+            sd / m.max(1e-12)
+        };
+        let mut rels: Vec<Real> = unvisited.iter().map(|&k| rel(k)).collect();
+        rels.sort_by(Real::total_cmp);
+        let med = rels[rels.len() / 2];
+        eprintln!(
+            "t {t:3}: {} unvisited, most curious cell {top}: relative sd {:.4}; median over unvisited {:.4}",
+            unvisited.len(),
+            rel(top),
+            med
+        );
+        top_errs.push(rel(top));
+        median_errs.push(med);
+    });
+    top_errs.sort_by(Real::total_cmp);
+    median_errs.sort_by(Real::total_cmp);
+    eprintln!(
+        "over {} decisions: most curious cell's relative sd, median {:.4} (min {:.4}, max {:.4}); median cell's, median {:.4}",
+        top_errs.len(),
+        top_errs[top_errs.len() / 2],
+        top_errs[0],
+        top_errs[top_errs.len() - 1],
+        median_errs[median_errs.len() / 2]
+    );
 }

@@ -174,8 +174,11 @@ pub enum EntropyScaling {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TargetRule {
-    /// The paper's: the most curious unvisited cell.
+    /// algorithm.md's Decision: the most curious unvisited cell.
     MostCurious,
+    /// The paper's words: the path to the most curious cell, visited or
+    /// not, and its first unvisited cell.
+    MostCuriousAny,
     /// The unvisited cell of the lowest path cost.
     Cheapest,
     /// The unvisited cell of the highest curiosity per path cost.
@@ -207,6 +210,9 @@ pub struct PlannerParams {
     /// Largest robot-to-steering-point distance (m); None: no limit.
     pub carrot: Option<Real>,
     pub curiosity_cost: bool,
+    /// Relative tolerance under which two curiosities count as equal when
+    /// the global planner picks its target (0: exact).
+    pub curiosity_tie: Real,
 }
 
 /// A validated scenario.
@@ -612,11 +618,12 @@ impl Scenario {
             path_check_step: positive("planner.path_check_step", p.path_check_step)?,
             target: match p.target.as_str() {
                 "most-curious" => TargetRule::MostCurious,
+                "most-curious-any" => TargetRule::MostCuriousAny,
                 "cheapest" => TargetRule::Cheapest,
                 "curiosity-per-cost" => TargetRule::CuriosityPerCost,
                 o => {
                     return Err(invalid(format!(
-                        "planner.target must be \"most-curious\", \"cheapest\" or \"curiosity-per-cost\", got {o:?}"
+                        "planner.target must be \"most-curious\", \"most-curious-any\", \"cheapest\" or \"curiosity-per-cost\", got {o:?}"
                     )));
                 }
             },
@@ -634,6 +641,15 @@ impl Scenario {
                 (c > 0.0).then_some(c)
             },
             curiosity_cost: p.curiosity_cost,
+            curiosity_tie: {
+                let t = non_negative("planner.curiosity_tie", p.curiosity_tie)?;
+                if t >= 1.0 {
+                    return Err(invalid(format!(
+                        "planner.curiosity_tie must be below 1, got {t}"
+                    )));
+                }
+                t
+            },
         };
 
         let grid = CellGrid::new(&region, survey.cell_size);

@@ -239,8 +239,10 @@ pub struct RawPlanner {
     pub neighbourhood: u32,
     /// Spacing (m) at which an action's path is checked against the region.
     pub path_check_step: f64,
-    /// Global planner's target: "most-curious" (paper), "cheapest" (the
-    /// unvisited cell of lowest path cost) or "curiosity-per-cost".
+    /// Global planner's target: "most-curious" (the most curious unvisited
+    /// cell), "most-curious-any" (the path to the most curious cell,
+    /// visited or not), "cheapest" (the unvisited cell of lowest path cost)
+    /// or "curiosity-per-cost".
     pub target: String,
     /// Steering behind obstacles: "lookahead" (farthest visible point of the
     /// shortest free path) or "next-cell" (centre of the next A* cell).
@@ -249,6 +251,10 @@ pub struct RawPlanner {
     pub carrot: f64,
     /// Curiosity term δ·C̄/(C_j + ε) in the path cost (paper) or not.
     pub curiosity_cost: bool,
+    /// Relative tolerance of curiosity ties in the target choice: unvisited
+    /// cells within it of the most curious one are tied, and the cheapest
+    /// to reach wins. 0: exact ties only.
+    pub curiosity_tie: f64,
 }
 
 impl Default for RawPlanner {
@@ -266,6 +272,7 @@ impl Default for RawPlanner {
             steering: "lookahead".into(),
             carrot: 1.5,
             curiosity_cost: true,
+            curiosity_tie: 0.01,
         }
     }
 }
