@@ -97,27 +97,28 @@ fn bench(c: &mut Criterion) {
         pose,
         visits: &visited,
     };
-    assert_eq!(fresh.clone().decide(&world).mode, Mode::Global);
-    c.bench_function("decision, global with a new sub-goal N=1e4", |b| {
-        b.iter_batched(
-            || fresh.clone(),
-            |mut p| black_box(p.decide(black_box(&world))),
-            BatchSize::SmallInput,
-        )
-    });
-    let world = World {
+    // Each iteration decides with a fresh planner: no sub-goal kept.
+    let mut decision = |name: &str, world: &World<'_>, mode: Mode| {
+        assert_eq!(fresh.clone().decide(world).mode, mode);
+        c.bench_function(name, |b| {
+            b.iter_batched(
+                || fresh.clone(),
+                |mut p| black_box(p.decide(black_box(world))),
+                BatchSize::SmallInput,
+            )
+        });
+    };
+    decision(
+        "decision, global with a new sub-goal N=1e4",
+        &world,
+        Mode::Global,
+    );
+    let local = World {
         step: &low,
         visits: &unvisited,
         ..world
     };
-    assert_eq!(fresh.clone().decide(&world).mode, Mode::Local);
-    c.bench_function("decision, local N=1e4", |b| {
-        b.iter_batched(
-            || fresh.clone(),
-            |mut p| black_box(p.decide(black_box(&world))),
-            BatchSize::SmallInput,
-        )
-    });
+    decision("decision, local N=1e4", &local, Mode::Local);
 
     // Kernels.
     let pts: Vec<Point> = (0..5)

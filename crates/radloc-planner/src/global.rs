@@ -125,14 +125,7 @@ fn path_with_penalties(
             continue;
         }
         if i == goal {
-            let mut path = vec![goal];
-            let mut k = goal;
-            while k != start {
-                k = parent[k];
-                path.push(k);
-            }
-            path.reverse();
-            return Some(path);
+            return Some(path_from_parents(&parent, start, goal));
         }
         closed[i] = true;
         for j in cells.neighbours(i, eight) {
@@ -263,7 +256,7 @@ fn costs_from(
     (g, parent)
 }
 
-/// The path from `start` to `goal` along Dijkstra's parent pointers.
+/// The path from `start` to `goal` along a search's parent pointers.
 fn path_from_parents(parent: &[usize], start: usize, goal: usize) -> Vec<usize> {
     let mut path = vec![goal];
     let mut k = goal;
