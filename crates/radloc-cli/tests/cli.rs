@@ -89,6 +89,22 @@ fn unknown_key() {
 }
 
 #[test]
+fn planner_rules_out_of_range() {
+    fails_with(
+        &radloc(&["survey", "--set", "planner.curiosity_tie=1.5"]),
+        &["planner.curiosity_tie", "below 1", "1.5"],
+    );
+    fails_with(
+        &radloc(&["survey", "--set", "planner.curiosity_tie=-0.1"]),
+        &["planner.curiosity_tie", "non-negative"],
+    );
+    fails_with(
+        &radloc(&["survey", "--set", "planner.target=nearest"]),
+        &["planner.target", "most-curious-any", "nearest"],
+    );
+}
+
+#[test]
 fn self_intersecting_boundary() {
     let d = tmp("bowtie");
     let f = scenario_file(&d, "[region]\nboundary = [[0,0],[10,10],[10,0],[0,10]]\n");
