@@ -302,35 +302,6 @@ impl ActivePlanner {
                 &self.curiosity,
                 &opts,
             );
-            if std::env::var_os("RADLOC_TRACE").is_some() && self.info.curiosity_computed {
-                let mut idx: Vec<usize> = (0..self.curiosity.len())
-                    .filter(|&k| !world.visits.is_visited(k))
-                    .collect();
-                idx.sort_by(|&a, &b| self.curiosity[b].total_cmp(&self.curiosity[a]));
-                let mean = self.curiosity.iter().sum::<Real>() / self.curiosity.len() as Real;
-                let top: Vec<String> = idx
-                    .iter()
-                    .take(6)
-                    .map(|&k| {
-                        format!(
-                            "{}:{:.2}@{:.1}m",
-                            k,
-                            self.curiosity[k] / mean,
-                            robot.dist(map.cells.centres()[k])
-                        )
-                    })
-                    .collect();
-                eprintln!(
-                    "CUR {} robot=({:.1},{:.1}) mean={:.1} unvisited={} top {:?} -> {:?}",
-                    world.step.iteration,
-                    robot.x,
-                    robot.y,
-                    mean,
-                    idx.len(),
-                    top,
-                    nb.as_ref().map(|n| (n.cell, n.target, n.path.len()))
-                );
-            }
             self.subgoal = nb.as_ref().map(|n| n.cell);
             if nb.is_some() {
                 self.stats.subgoals += 1;
