@@ -335,8 +335,8 @@ pub fn next_best_cell_with(
             })
             .expect("some cell is unvisited")
     };
-    // The most curious unvisited cell (ties to the nearer, then the lower
-    // index) and the path to it.
+    // The most curious of `candidates` (ties to the nearer, then the lower
+    // index).
     let most_curious = |candidates: &mut dyn Iterator<Item = usize>| {
         candidates
             .max_by(|&a, &b| {

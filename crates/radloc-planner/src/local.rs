@@ -9,9 +9,8 @@
 //! on top of its current normalised weight, the weights are normalised and
 //! H(u) = −Σ w_i ln w_i ([`View32::entropy_after`], single-precision rates,
 //! to 1e-5 nats; [`ParticleFilter::entropy_after`] is the f64 reference).
-//! The lowest
-//! entropy wins. Entropies are rescaled ([`rescale`]): by the maximum
-//! (paper, f = H / max H) or, as an option, min–max.
+//! The lowest entropy wins. Entropies are rescaled ([`rescale`]): by the
+//! maximum (paper, f = H / max H) or, as an option, min–max.
 
 use radloc_core::math::{Point, Real};
 use radloc_core::physics::{Source, dead_time, expected_rate};
