@@ -24,11 +24,11 @@ pub struct EstimatedSource {
 /// The filter's estimate at one iteration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Estimate {
-    /// E[r] = Σ w_i r_i, unrounded.
+    /// E\[r\] = Σ w_i r_i, unrounded.
     pub expected_count: Real,
     /// The source count whose particles make the estimate.
     pub count: usize,
-    /// True when floor(E[r] + 0.5) held no weight and a neighbour was used.
+    /// True when floor(E\[r\] + 0.5) held no weight and a neighbour was used.
     pub count_fallback: bool,
     /// Weighted mean background of the estimate's particles (cps).
     pub background: Real,
@@ -42,7 +42,7 @@ impl Estimate {
     }
 }
 
-/// Picks the source count of the estimate: r̂ = floor(E[r] + 0.5), or, if
+/// Picks the source count of the estimate: r̂ = floor(E\[r\] + 0.5), or, if
 /// that count holds (almost) no weight, the nearest count that holds
 /// weight, the more probable one on a tie.
 pub fn choose_count(mass: &[Real], expected: Real) -> (usize, bool) {

@@ -235,7 +235,7 @@ impl ParticleSet {
     }
 
     /// Expected detected rate λ' = λ·exp(−τλ) (eq. 7) of every particle at
-    /// `p`, floored at [`RATE_FLOOR`].
+    /// `p`, floored at [`RATE_FLOOR`](radloc_core::physics::RATE_FLOOR).
     pub fn detected_rates_at(&self, p: Point, height: Real, tau: Real, out: &mut [Real]) {
         self.true_rates_at(p, height, self.max_count(), out);
         crate::simd::dead_time_in_place(out, tau);

@@ -29,9 +29,9 @@ pub struct ErrorSeries {
 #[derive(Debug, Clone, Default)]
 pub struct ProgressData {
     pub iterations: Vec<usize>,
-    /// E[r], the expected number of sources.
+    /// E\[r\], the expected number of sources.
     pub expected_sources: Vec<Real>,
-    /// Drawn as a dashed line on the E[r] panel.
+    /// Drawn as a dashed line on the E\[r\] panel.
     pub true_source_count: Option<usize>,
     /// Localization error (m) of each true source.
     pub errors: Vec<ErrorSeries>,

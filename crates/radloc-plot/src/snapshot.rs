@@ -155,7 +155,7 @@ pub struct SnapshotData {
     pub region: Region,
     /// Shown in the title: "Iteration N".
     pub iteration: usize,
-    /// Appended to the title after " · " (e.g. "E[r] = 2.4, local planner").
+    /// Appended to the title after " · " (e.g. "E\[r\] = 2.4, local planner").
     pub subtitle: Option<String>,
     /// The heatmap (log colour scale); None draws no heatmap.
     pub field: Option<GridField>,

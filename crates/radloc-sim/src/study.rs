@@ -319,7 +319,7 @@ pub struct SeriesStats {
     /// Over the runs that localized every source.
     pub iterations_to_localize_all: Option<MeanSd>,
     pub runs_localizing_all: usize,
-    /// E[r] at the final iteration.
+    /// E\[r\] at the final iteration.
     pub final_expected_count: Option<MeanSd>,
 }
 
