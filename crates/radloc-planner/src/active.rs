@@ -42,10 +42,10 @@
 //!   most curious unvisited cell ([`TargetRule::MostCurious`]), but cells
 //!   within 1 % of the highest curiosity count as tied with it and the one
 //!   cheapest to reach wins. 1 % is about the Monte Carlo error of the
-//!   curiosity itself, so the exact rule's choice among them is noise; late
-//!   in a survey, when every unvisited cell reads background, it sent the
-//!   robot across the site for a cell 0.3 % more curious than its
-//!   neighbour. On the reference site (500 runs) the exact rule takes 311
+//!   curiosity itself, so the exact rule's choice among them is noise: late
+//!   in a survey, when every unvisited cell reads background, several lie
+//!   within a fraction of a per cent of one another, and the exact rule
+//!   takes whichever is highest, however far. On the reference site (500 runs) the exact rule takes 311
 //!   iterations, 0.66 × the systematic survey, and finds S3 in 65 % of
 //!   runs; with the tolerance 303 (0.64 ×) and 60 %. `curiosity_tie = 0`
 //!   is the exact rule.
