@@ -284,26 +284,6 @@ impl View32 {
     }
 }
 
-impl ParticleFilter {
-    /// Weighted mean and sd over the particles of λ' at each of `points`
-    /// into `out` (cleared first), in single precision through `view`
-    /// (loaded here): the curiosity of §5.5 for many cells.
-    /// [`Self::detected_rate_spread`] is the f64 reference.
-    pub fn detected_rate_spreads(
-        &self,
-        points: &[Point],
-        view: &mut View32,
-        out: &mut Vec<(Real, Real)>,
-    ) {
-        out.clear();
-        if points.is_empty() {
-            return;
-        }
-        view.load(self);
-        out.extend(points.iter().map(|&p| view.spread_at(p)));
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -351,11 +331,10 @@ mod tests {
     }
 
     fn spreads_agree(pf: &ParticleFilter, points: &[Point]) {
-        let mut view = View32::default();
-        let mut out = Vec::new();
-        pf.detected_rate_spreads(points, &mut view, &mut out);
+        let mut view = View32::of(pf);
         let mut rates = vec![0.0; pf.weights().len()];
-        for (&p, &(m, s)) in points.iter().zip(&out) {
+        for &p in points {
+            let (m, s) = view.spread_at(p);
             let (m64, s64) = pf.detected_rate_spread(p, &mut rates);
             assert!((m - m64).abs() <= 1e-5 * m64, "mean {m} vs {m64} at {p:?}");
             assert!((s - s64).abs() <= 1e-4 * s64, "sd {s} vs {s64} at {p:?}");
