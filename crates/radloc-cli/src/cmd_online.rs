@@ -75,18 +75,25 @@ pub fn run(a: Args) -> Result<ExitCode> {
         (Some(p), _) => Server::recording(session, p, a.fsync)?,
         (None, Some(p)) => {
             let (server, report) = Server::resume(session, p, a.fsync)?;
-            eprintln!(
-                "radloc online: resumed {}: {} lines replayed ({} replies checked), {} measurements used{}",
-                p.display(),
-                report.lines,
-                report.checked,
-                server.session().iterations(),
-                if report.torn_tail {
-                    "; a torn last line was dropped"
-                } else {
-                    ""
-                }
-            );
+            if report.restarted {
+                eprintln!(
+                    "radloc online: resumed {}: it held no session yet (a crash while it was created); started it afresh",
+                    p.display()
+                );
+            } else {
+                eprintln!(
+                    "radloc online: resumed {}: {} lines replayed ({} replies checked), {} measurements used{}",
+                    p.display(),
+                    report.lines,
+                    report.checked,
+                    server.session().iterations(),
+                    if report.torn_tail {
+                        "; a torn last line was dropped"
+                    } else {
+                        ""
+                    }
+                );
+            }
             server
         }
         (None, None) => Server::new(session),

@@ -9,7 +9,8 @@ use radloc_planner::Map;
 use radloc_planner::active::ActivePlanner;
 use radloc_sim::study::{RunRecord, StudySpec};
 use radloc_sim::study_io::{
-    RunLog, StudyReport, dedup_sorted, execute, pending, read_runs, read_spec, write_or_check_spec,
+    RunLog, StudyReport, dedup_sorted, execute, pending, read_runs, read_spec, write_file_atomic,
+    write_or_check_spec,
 };
 use radloc_sim::survey::PlannerKind;
 use radloc_sim::table::render_table;
@@ -104,12 +105,18 @@ pub fn planner_factory(map: &Map) -> Box<dyn radloc_planner::Planner> {
     Box::new(ActivePlanner::from_params(&map.planner))
 }
 
+/// study.json and table.md, each replaced whole (a kill leaves the old
+/// file or the new one).
 fn write_outputs(dir: &Path, report: &StudyReport, table: &str) -> Result<()> {
     let p = dir.join("study.json");
-    std::fs::write(&p, serde_json::to_string_pretty(report)? + "\n")
-        .with_context(|| format!("cannot write {}", p.display()))?;
+    write_file_atomic(
+        &p,
+        (serde_json::to_string_pretty(report)? + "\n").as_bytes(),
+    )
+    .with_context(|| format!("cannot write {}", p.display()))?;
     let p = dir.join("table.md");
-    std::fs::write(&p, table).with_context(|| format!("cannot write {}", p.display()))?;
+    write_file_atomic(&p, table.as_bytes())
+        .with_context(|| format!("cannot write {}", p.display()))?;
     Ok(())
 }
 

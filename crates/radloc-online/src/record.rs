@@ -24,7 +24,10 @@
 //! against the recorded `out`, so a record that does not match the
 //! settings is refused rather than silently continued. A crash can leave a
 //! last line without its newline: it is dropped (and cut off the file on
-//! resume), and a last `in` without its `out` is answered again.
+//! resume), and a last `in` without its `out` is answered again. A crash
+//! while the record was being created leaves it empty or with a part of
+//! its header ([`is_unstarted`]): no line had been read yet, and a resume
+//! starts the record afresh.
 
 use crate::gate::{Gate, Verdict};
 use crate::protocol::{Request, parse_request};
@@ -148,6 +151,12 @@ impl Recorder {
                         .into(),
             });
         }
+        Self::start(path, header, sync)
+    }
+
+    /// Starts a record at `path`, replacing what it holds: after
+    /// [`is_unstarted`], or for a new file.
+    pub fn start(path: &Path, header: &Header, sync: bool) -> Result<Self, RecordError> {
         let file = OpenOptions::new()
             .create(true)
             .truncate(true)
@@ -213,6 +222,21 @@ impl Recorder {
         self.buf.push(b'}');
         self.put_line()
     }
+}
+
+/// The header line a session with `header` writes first (with its newline).
+fn header_line(header: &Header) -> Vec<u8> {
+    let mut b = serde_json::to_vec(&Entry::Header(header.clone())).expect("a header serialises");
+    b.push(b'\n');
+    b
+}
+
+/// Whether the record at `path` holds no session yet: it is empty, or holds
+/// only a part of the header line a session with `header` writes (a crash
+/// while the record was created, before any line was read).
+pub fn is_unstarted(path: &Path, header: &Header) -> Result<bool, RecordError> {
+    let bytes = std::fs::read(path).map_err(io_err(path))?;
+    Ok(bytes.len() < header_line(header).len() && header_line(header).starts_with(&bytes))
 }
 
 /// A record as read.
@@ -306,6 +330,9 @@ pub struct ReplayReport {
     /// The reply to a last line whose reply had not been recorded.
     pub unanswered: Option<String>,
     pub torn_tail: bool,
+    /// The record held no session yet ([`is_unstarted`]) and was started
+    /// afresh.
+    pub restarted: bool,
 }
 
 /// Rebuilds `session` from `record` (module docs): checks the header
@@ -340,6 +367,7 @@ pub fn replay(session: &mut Session, record: &Record) -> Result<ReplayReport, Re
         checked: 0,
         unanswered: None,
         torn_tail: record.torn_tail,
+        restarted: false,
     };
     let es = &record.entries;
     for (k, (line, e)) in es.iter().enumerate() {

@@ -14,7 +14,9 @@
 //! [`ServerEvent`] sink.
 
 use crate::protocol::{ErrorReply, MAX_LINE_BYTES, Reply};
-use crate::record::{Entry, Record, RecordError, Recorder, ReplayReport, read_record, replay};
+use crate::record::{
+    Entry, Record, RecordError, Recorder, ReplayReport, is_unstarted, read_record, replay,
+};
 use crate::session::{Handled, Response, Session};
 use std::fmt;
 use std::io::{BufRead, BufReader, Write};
@@ -219,12 +221,32 @@ impl Server {
     }
 
     /// Rebuilds `session` (fresh, with the record's scenario and seed) from
-    /// the record at `path` and continues recording to it.
+    /// the record at `path` and continues recording to it. A record that
+    /// holds no session yet (a crash while it was created) is started
+    /// afresh.
     pub fn resume(
         mut session: Session,
         path: &Path,
         sync: bool,
     ) -> Result<(Self, ReplayReport), ServerError> {
+        if is_unstarted(path, session.header())? {
+            let torn_tail = std::fs::metadata(path).is_ok_and(|m| m.len() > 0);
+            let recorder = Recorder::start(path, session.header(), sync)?;
+            let report = ReplayReport {
+                lines: 0,
+                checked: 0,
+                unanswered: None,
+                torn_tail,
+                restarted: true,
+            };
+            return Ok((
+                Self {
+                    recorder: Some(recorder),
+                    ..Self::new(session)
+                },
+                report,
+            ));
+        }
         let record: Record = read_record(path)?;
         let report = replay(&mut session, &record)?;
         let mut recorder = Recorder::append(path, record.complete_bytes, sync)?;

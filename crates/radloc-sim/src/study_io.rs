@@ -1,7 +1,13 @@
 //! Running a study's jobs in parallel and keeping them on disk:
-//! `runs.jsonl` (one finished run per line, appended and flushed as runs
-//! finish), `spec.json` (the study's settings, for `--resume` and merging),
-//! `study.json` and `table.md`.
+//! `runs.jsonl` (one finished run per line, appended and synced to the disk
+//! as runs finish), `spec.json` (the study's settings, for `--resume` and
+//! merging), `study.json` and `table.md`.
+//!
+//! A study killed at any moment (a crash, SIGKILL, a power cut) loses no
+//! finished run and can be resumed: `runs.jsonl` is only appended to, a
+//! line torn by the kill is cut off on resume (its run is run again), and
+//! the other files are replaced whole ([`write_file_atomic`]), never left
+//! half written.
 
 use crate::study::{
     Datasets, Job, PlannerFactory, RunRecord, SeriesStats, StudySpec, run_job, study_stats,
@@ -71,26 +77,58 @@ pub fn read_runs(path: &Path) -> Result<Vec<RunRecord>, StudyError> {
     Ok(out)
 }
 
-/// Appends finished runs to `runs.jsonl`, one flushed line each.
+/// Writes `bytes` to `path` so that a crash leaves either the old file or
+/// the new one, never a part: a temporary file beside it, synced to the
+/// disk, renamed over `path`.
+pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| std::io::Error::other("not a file name"))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(".tmp");
+    let tmp = path.with_file_name(tmp_name);
+    let mut f = std::fs::File::create(&tmp)?;
+    f.write_all(bytes)?;
+    f.sync_all()?;
+    drop(f);
+    std::fs::rename(&tmp, path)?;
+    // The rename itself reaches the disk with the directory (best effort:
+    // not every platform can open a directory).
+    if let Some(dir) = path.parent()
+        && let Ok(d) = std::fs::File::open(if dir.as_os_str().is_empty() {
+            Path::new(".")
+        } else {
+            dir
+        })
+    {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// Appends finished runs to `runs.jsonl`, one line each, written with one
+/// `write` and synced to the disk.
 pub struct RunLog {
     file: std::sync::Mutex<std::fs::File>,
 }
 
 impl RunLog {
     pub fn open(path: &Path) -> Result<Self, StudyError> {
-        // A truncated last line from a crash is cut off before appending.
-        if path.exists() {
-            let text = std::fs::read_to_string(path).map_err(io(path))?;
-            if !text.is_empty() && !text.ends_with('\n') {
-                let keep = text.rfind('\n').map(|i| i + 1).unwrap_or(0);
-                std::fs::write(path, &text[..keep]).map_err(io(path))?;
-            }
-        }
         let f = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(path)
             .map_err(io(path))?;
+        // A truncated last line from a crash is cut off before appending
+        // (in place: rewriting the file would lose every run to a second
+        // crash meanwhile).
+        let bytes = std::fs::read(path).map_err(io(path))?;
+        if !bytes.is_empty() && !bytes.ends_with(b"\n") {
+            let keep = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+            f.set_len(keep as u64).map_err(io(path))?;
+            f.sync_data().map_err(io(path))?;
+        }
         Ok(Self {
             file: std::sync::Mutex::new(f),
         })
@@ -101,7 +139,9 @@ impl RunLog {
         line.push('\n');
         let mut f = self.file.lock().unwrap_or_else(|e| e.into_inner());
         f.write_all(line.as_bytes())?;
-        f.flush()
+        // A run takes far longer than a sync: every finished run survives
+        // a power cut too.
+        f.sync_data()
     }
 }
 
@@ -208,7 +248,7 @@ pub fn write_or_check_spec(dir: &Path, spec: &StudySpec) -> Result<(), StudyErro
         return Ok(());
     }
     let text = serde_json::to_string_pretty(spec).expect("serialisable") + "\n";
-    std::fs::write(&p, text).map_err(io(&p))
+    write_file_atomic(&p, text.as_bytes()).map_err(io(&p))
 }
 
 pub fn read_spec(dir: &Path) -> Result<StudySpec, StudyError> {
@@ -219,4 +259,47 @@ pub fn read_spec(dir: &Path) -> Result<StudySpec, StudyError> {
         line: e.line(),
         message: e.to_string(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(tag: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("radloc-study-io-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn atomic_write_replaces_the_whole_file_and_leaves_no_temporary() {
+        let d = tmp("atomic");
+        let p = d.join("study.json");
+        write_file_atomic(&p, b"first, a longer text\n").unwrap();
+        write_file_atomic(&p, b"second\n").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"second\n");
+        let names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names, ["study.json"]);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn opening_the_log_cuts_a_torn_line_and_keeps_the_rest_byte_for_byte() {
+        let d = tmp("torn");
+        let p = d.join("runs.jsonl");
+        std::fs::write(&p, "{\"a\":1}\n{\"b\":2}\n{\"jo").unwrap();
+        drop(RunLog::open(&p).unwrap());
+        assert_eq!(std::fs::read(&p).unwrap(), b"{\"a\":1}\n{\"b\":2}\n");
+        // Complete lines are left alone; a torn first line goes entirely.
+        drop(RunLog::open(&p).unwrap());
+        assert_eq!(std::fs::read(&p).unwrap(), b"{\"a\":1}\n{\"b\":2}\n");
+        std::fs::write(&p, "{\"jo").unwrap();
+        drop(RunLog::open(&p).unwrap());
+        assert_eq!(std::fs::read(&p).unwrap(), b"");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
 }

@@ -198,3 +198,44 @@ fn localize_reads_a_record_and_finds_the_same_estimate() {
         r => panic!("{r:?}"),
     }
 }
+
+#[test]
+fn a_record_killed_while_it_was_created_is_started_afresh() {
+    let s = scenario(&[]);
+    let seed = 3;
+    let want = offline(&s, seed);
+    let dir = TempDir::new("unstarted");
+    let path = dir.join("session.jsonl");
+    // The header a session writes first.
+    drop(Server::recording(session(&s, seed), &path, false).unwrap());
+    let header = std::fs::read(&path).unwrap();
+    assert!(header.ends_with(b"\n") && header.iter().filter(|&&b| b == b'\n').count() == 1);
+    // Killed after creating the file, and in the middle of the header.
+    for keep in [0, 1, header.len() / 2, header.len() - 1] {
+        std::fs::write(&path, &header[..keep]).unwrap();
+        let (mut server, report) = Server::resume(session(&s, seed), &path, false).unwrap();
+        assert!(report.restarted, "{keep} bytes");
+        assert_eq!(report.torn_tail, keep > 0);
+        let mut robot = SimRobot::new(&s, &options(seed));
+        robot.run(&mut Direct(&mut server)).unwrap();
+        assert_same_run(&server.session().survey_run(), &want);
+        assert!(std::fs::read(&path).unwrap().starts_with(&header));
+    }
+    // A complete header is a session of no lines: resumed, not restarted.
+    std::fs::write(&path, &header).unwrap();
+    let (_, report) = Server::resume(session(&s, seed), &path, false).unwrap();
+    assert!(!report.restarted && report.lines == 0);
+    // A part of another session's header, or of something else, is refused.
+    let other = session(&s, seed + 1);
+    let e = Server::resume(other, &path, false)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("--seed 3"), "{e}");
+    std::fs::write(&path, b"{\"header\":{\"format\":\"something-else").unwrap();
+    let e = Server::resume(session(&s, seed), &path, false)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(e.contains("header"), "{e}");
+}
