@@ -36,16 +36,17 @@ pub struct Args {
     pub fsync: bool,
 }
 
-/// `ADDR`, or a bare port on loopback.
-pub fn listen_addr(s: &str) -> Result<SocketAddr> {
+/// `ADDR`, or a bare port on loopback; `flag` (`--listen`, `--connect`)
+/// names the option in errors.
+pub fn listen_addr(flag: &str, s: &str) -> Result<SocketAddr> {
     let s = s.trim();
     if let Ok(port) = s.trim_start_matches(':').parse::<u16>() {
         return Ok(SocketAddr::from(([127, 0, 0, 1], port)));
     }
     s.to_socket_addrs()
-        .with_context(|| format!("--listen {s}: not an address (expected HOST:PORT or a port)"))?
+        .with_context(|| format!("{flag} {s}: not an address (expected HOST:PORT or a port)"))?
         .next()
-        .with_context(|| format!("--listen {s}: the name resolves to no address"))
+        .with_context(|| format!("{flag} {s}: the name resolves to no address"))
 }
 
 fn ms(l: &Latencies) -> Option<String> {
@@ -101,7 +102,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let mut server = server.with_events(|e| eprintln!("radloc online: {e}"));
     match &a.listen {
         Some(addr) => {
-            let addr = listen_addr(addr)?;
+            let addr = listen_addr("--listen", addr)?;
             let listener =
                 TcpListener::bind(addr).with_context(|| format!("cannot listen on {addr}"))?;
             let local = listener.local_addr()?;

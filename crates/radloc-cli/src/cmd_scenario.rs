@@ -2,6 +2,7 @@
 
 use crate::common::ScenarioArgs;
 use anyhow::Result;
+use radloc_core::num::Compact as C;
 use serde_json::json;
 use std::process::ExitCode;
 
@@ -44,11 +45,11 @@ pub fn run(a: Args) -> Result<ExitCode> {
         }
         outln!(
             "area       {:.1} m² inside the boundary, {:.1} m² free",
-            s.region.area(),
-            s.region.free_area()
+            C(s.region.area()),
+            C(s.region.free_area())
         );
         outln!("boundary   {} vertices", s.region.boundary().len());
-        let oa: Vec<String> = obstacle_areas.iter().map(|a| format!("{a:.2}")).collect();
+        let oa: Vec<String> = obstacle_areas.iter().map(|a| format!("{:.2}", C(*a))).collect();
         outln!(
             "obstacles  {} ({} m²)",
             obstacle_areas.len(),
@@ -61,7 +62,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         outln!(
             "cells      {} free at {} m",
             cells.len(),
-            s.survey.cell_size
+            C(s.survey.cell_size)
         );
         if s.sources.is_empty() {
             outln!("sources    none given");
@@ -71,9 +72,9 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 outln!(
                     "  {:<4} ({:6.2}, {:6.2}) m  {:>9.0} cps at 1 m{}",
                     t.label,
-                    t.position.x,
-                    t.position.y,
-                    t.intensity,
+                    C(t.position.x),
+                    C(t.position.y),
+                    C(t.intensity),
                     t.nuclide
                         .as_deref()
                         .map(|n| format!("  {n}"))

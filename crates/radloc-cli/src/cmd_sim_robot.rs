@@ -10,8 +10,12 @@ use anyhow::{Context, Result, bail};
 use radloc_online::robot::{SimRobot, TcpLink};
 use radloc_online::server::Latencies;
 use radloc_sim::survey::{ActiveOptions, RunSeed};
+use radloc_core::num::Compact;
 use std::process::ExitCode;
 use std::time::Duration;
+
+/// Longest `--retry` (s).
+const MAX_RETRY_S: f64 = 86_400.0;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -26,8 +30,8 @@ pub struct Args {
     #[arg(long, value_name = "K")]
     pub start: Option<usize>,
     /// How long to keep trying to connect, and to reconnect after a lost
-    /// connection (seconds).
-    #[arg(long, value_name = "SECS", default_value_t = 10.0)]
+    /// connection (seconds, at most 86400: one day).
+    #[arg(long, value_name = "SECS", default_value_t = 10.0, allow_negative_numbers = true)]
     pub retry: f64,
 }
 
@@ -42,11 +46,17 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if !(a.retry.is_finite() && a.retry >= 0.0) {
         bail!(
             "--retry {}: expected a non-negative number of seconds",
-            a.retry
+            Compact(a.retry)
+        );
+    }
+    if a.retry > MAX_RETRY_S {
+        bail!(
+            "--retry {}: at most {MAX_RETRY_S} s (one day) of trying to connect",
+            Compact(a.retry)
         );
     }
     let out = a.run.out_dir()?;
-    let addr = listen_addr(&a.connect)?.to_string();
+    let addr = listen_addr("--connect", &a.connect)?.to_string();
     let opts = ActiveOptions {
         seed: RunSeed {
             seed: a.run.seed,

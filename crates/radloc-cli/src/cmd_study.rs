@@ -26,7 +26,7 @@ pub struct Args {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Study seed (every run's seeds derive from it).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = crate::common::parse_seed, allow_negative_numbers = true)]
     pub seed: u64,
     /// Directory for table.md, study.json and runs.jsonl; nothing is written without it.
     #[arg(long, value_name = "DIR")]

@@ -21,11 +21,21 @@ impl ScenarioArgs {
     }
 }
 
+/// A `--seed` value: a non-negative integer that fits 64 bits.
+pub fn parse_seed(s: &str) -> std::result::Result<u64, String> {
+    s.trim().parse::<u64>().map_err(|_| {
+        format!(
+            "the seed must be a non-negative integer (0 to {})",
+            u64::MAX
+        )
+    })
+}
+
 /// Seed, output directory and output format.
 #[derive(clap::Args, Debug, Clone)]
 pub struct RunArgs {
     /// Seed of every random draw (the same seed gives the same result).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, value_parser = parse_seed, allow_negative_numbers = true)]
     pub seed: u64,
     /// Directory for the result files; nothing is written without it.
     #[arg(long, value_name = "DIR")]

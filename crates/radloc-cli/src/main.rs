@@ -57,8 +57,51 @@ enum Command {
     SimRobot(cmd_sim_robot::Args),
 }
 
+/// A command-line error as one line, like every other error: clap's first
+/// line with its tips appended (help and version are printed as clap does).
+fn parse_args() -> Result<Cli, ExitCode> {
+    use clap::error::ErrorKind;
+    match Cli::try_parse() {
+        Ok(cli) => Ok(cli),
+        Err(e)
+            if matches!(
+                e.kind(),
+                ErrorKind::DisplayHelp
+                    | ErrorKind::DisplayVersion
+                    | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            ) =>
+        {
+            let _ = e.print();
+            Err(ExitCode::from(if e.use_stderr() { 2 } else { 0 }))
+        }
+        Err(e) => {
+            eprintln!("radloc: error: {}", one_line(&e.to_string()));
+            Err(ExitCode::from(2))
+        }
+    }
+}
+
+/// clap's message without the usage block: the first line, its tips, and
+/// a pointer to `--help`.
+fn one_line(text: &str) -> String {
+    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    let first = lines.next().unwrap_or("invalid arguments");
+    let mut out = first.trim_start_matches("error:").trim().to_string();
+    for l in lines {
+        if let Some(tip) = l.strip_prefix("tip:") {
+            out.push_str("; ");
+            out.push_str(tip.trim());
+        }
+    }
+    out.push_str(" (see --help)");
+    out
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = match parse_args() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
     let result = match cli.command {
         Command::Survey(a) => cmd_survey::run(a),
         Command::Localize(a) => cmd_localize::run(a),

@@ -6,6 +6,7 @@ use radloc_core::Scenario;
 use radloc_sim::csv_io::write_measurements;
 use radloc_sim::summary::Summary;
 use radloc_sim::survey::SurveyRun;
+use radloc_core::num::Compact as C;
 use std::path::Path;
 
 pub fn summary_of(run: &SurveyRun, scenario: &Scenario) -> Summary {
@@ -68,19 +69,19 @@ pub fn print_summary(s: &Summary) -> Result<()> {
     outln!("cells      {}/{} visited", s.visited_cells, s.free_cells);
     outln!(
         "estimate   E[r] = {:.3}, background {:.0} cps, {} source(s)",
-        s.expected_source_count,
-        s.estimated_background,
+        C(s.expected_source_count),
+        C(s.estimated_background),
         s.estimated_sources.len()
     );
     for (k, e) in s.estimated_sources.iter().enumerate() {
         outln!(
             "  #{:<2} ({:6.2}, {:6.2}) m  {:>8.0} cps at 1 m  var ({:.3}, {:.3}) m²  {}",
             k + 1,
-            e.x,
-            e.y,
-            e.intensity,
-            e.var_x,
-            e.var_y,
+            C(e.x),
+            C(e.y),
+            C(e.intensity),
+            C(e.var_x),
+            C(e.var_y),
             if e.valid { "valid" } else { "not valid" }
         );
     }
@@ -90,11 +91,11 @@ pub fn print_summary(s: &Summary) -> Result<()> {
             outln!(
                 "  {:<4} ({:6.2}, {:6.2}) m  {:<3}  {:>7}  {:>5}  {:>5.1} %{}",
                 t.label,
-                t.x,
-                t.y,
+                C(t.x),
+                C(t.y),
                 if t.localized { "yes" } else { "no" },
                 t.error_m
-                    .map(|e| format!("{e:.2} m"))
+                    .map(|e| format!("{:.2} m", C(e)))
                     .unwrap_or_else(|| "-".into()),
                 fmt_opt(t.first_localized_iteration),
                 100.0 * t.localized_fraction,

@@ -5,6 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+#[path = "cli/limits.rs"]
+mod limits;
+#[path = "cli/messages.rs"]
+mod messages;
+
 fn radloc(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_radloc"))
         .args(args)

@@ -1,6 +1,8 @@
 //! Core types of radloc: numbers and points ([`math`]), the region of
 //! interest ([`geometry`]), scenario files ([`scenario`]), the measurement
-//! model of the paper ([`physics`]) and seeded randomness ([`rng`]).
+//! model of the paper ([`physics`]), seeded randomness ([`rng`]), the
+//! largest sizes a scenario may ask for ([`limits`]) and numbers for
+//! messages ([`num`]).
 //!
 //! Units throughout: metres, seconds, counts per second (cps); angles in
 //! radians counter-clockwise from +x. The frame is local, metric and
@@ -10,8 +12,10 @@
 //! Actively with a Particle Filter".
 
 pub mod geometry;
+pub mod limits;
 pub mod math;
 pub mod measurement;
+pub mod num;
 pub mod offset;
 pub mod physics;
 pub mod rng;

@@ -51,12 +51,8 @@ pub const RECORD_VERSION: u32 = 1;
 /// A record could not be read, written or continued.
 #[derive(Debug, Error)]
 pub enum RecordError {
-    #[error("{file}: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: {error}")]
+    Io { file: String, error: std::io::Error },
     #[error("{file}:{line}: {message}")]
     Line {
         file: String,
@@ -72,7 +68,7 @@ pub enum RecordError {
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RecordError + '_ {
     move |source| RecordError::Io {
         file: path.display().to_string(),
-        source,
+        error: source,
     }
 }
 

@@ -160,7 +160,7 @@ impl Link for TcpLink {
 /// The simulated robot failed.
 #[derive(Debug, Error)]
 pub enum RobotError {
-    #[error("connection: {0}")]
+    #[error("connection")]
     Io(#[from] std::io::Error),
     /// The server refused a request.
     #[error("the server answered with an error: {0}")]

@@ -32,13 +32,15 @@ use thiserror::Error;
 /// Bad request lines are never errors: they are answered.
 #[derive(Debug, Error)]
 pub enum ServerError {
-    #[error("{what}: {source}")]
+    // The cause is the `source()` (a closed stdout is recognised by it),
+    // so it is not repeated here.
+    #[error("{what}")]
     Io {
         what: String,
         #[source]
         source: std::io::Error,
     },
-    #[error("record {0}")]
+    #[error(transparent)]
     Record(#[from] RecordError),
 }
 

@@ -91,7 +91,7 @@ pub fn write_gif(
     };
     let file = std::fs::File::create(path).map_err(|source| PlotError::Write {
         path: path.to_path_buf(),
-        source,
+        error: source,
     })?;
     let mut palette = Palette::new();
     let mut enc = gif::Encoder::new(BufWriter::new(file), w as u16, h as u16, &palette.rgb)

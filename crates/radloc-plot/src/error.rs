@@ -18,19 +18,11 @@ pub enum PlotError {
     #[error("encoding {path}: {message}")]
     Encode { path: PathBuf, message: String },
     /// Writing a file failed.
-    #[error("writing {path}: {source}")]
-    Write {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("writing {path}: {error}")]
+    Write { path: PathBuf, error: std::io::Error },
     /// Reading a file (a figure for a report) failed.
-    #[error("reading {path}: {source}")]
-    Read {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("reading {path}: {error}")]
+    Read { path: PathBuf, error: std::io::Error },
 }
 
 /// An error raised inside a drawing routine, before the output path is known.

@@ -72,7 +72,7 @@ pub(crate) fn write_png(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<(), P
     use image::ImageEncoder;
     let file = std::fs::File::create(path).map_err(|source| PlotError::Write {
         path: path.to_path_buf(),
-        source,
+        error: source,
     })?;
     let enc = image::codecs::png::PngEncoder::new_with_quality(
         BufWriter::new(file),
@@ -113,7 +113,7 @@ pub(crate) fn write_figure<F: Figure>(
         })?;
         std::fs::write(&path, svg).map_err(|source| PlotError::Write {
             path: path.clone(),
-            source,
+            error: source,
         })?;
         out.push(path);
     }

@@ -37,7 +37,7 @@ impl ReportFigure {
     pub fn from_file(caption: impl Into<String>, path: &Path) -> Result<Self, PlotError> {
         let read_err = |source| PlotError::Read {
             path: path.to_path_buf(),
-            source,
+            error: source,
         };
         let ext = path
             .extension()
@@ -226,7 +226,7 @@ impl Report {
     pub fn write(&self, path: &Path) -> Result<PathBuf, PlotError> {
         std::fs::write(path, self.to_html()).map_err(|source| PlotError::Write {
             path: path.to_path_buf(),
-            source,
+            error: source,
         })?;
         Ok(path.to_path_buf())
     }

@@ -11,12 +11,8 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum CsvError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read: {error}")]
+    Io { file: String, error: std::io::Error },
     #[error("{file}:{line}: {message}")]
     Row {
         file: String,
@@ -32,7 +28,7 @@ pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>, CsvError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {
         file: file.clone(),
-        source,
+        error: source,
     })?;
     parse_measurements(&text, &file)
 }

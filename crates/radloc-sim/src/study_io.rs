@@ -22,12 +22,8 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum StudyError {
-    #[error("{file}: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: {error}")]
+    Io { file: String, error: std::io::Error },
     #[error("{file}:{line}: {message}")]
     Parse {
         file: String,
@@ -45,7 +41,7 @@ pub enum StudyError {
 fn io(file: &Path) -> impl FnOnce(std::io::Error) -> StudyError + '_ {
     move |source| StudyError::Io {
         file: file.display().to_string(),
-        source,
+        error: source,
     }
 }
 

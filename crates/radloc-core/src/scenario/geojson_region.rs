@@ -5,7 +5,9 @@
 //! with a top-level member `"radloc:metric": true` (or a feature property
 //! `"metric": true`), in which case they are taken as x, y metres.
 
+use crate::limits::MAX_EXTENT_M;
 use crate::math::Point;
+use crate::num::Compact;
 use geojson::{GeoJson, Geometry, GeometryValue};
 
 /// WGS 84 semi-major axis (m) and first eccentricity squared.
@@ -29,6 +31,14 @@ fn polygon_of(g: &Geometry) -> Result<Vec<Vec<Vec<f64>>>, String> {
             coordinates.len()
         )),
         _ => Err("the region must be a Polygon or a one-polygon MultiPolygon".into()),
+    }
+}
+
+fn ring_name(r: usize) -> String {
+    if r == 0 {
+        "the exterior ring's".into()
+    } else {
+        format!("interior ring {r}'s")
     }
 }
 
@@ -95,20 +105,53 @@ pub fn parse(text: &str) -> Result<Rings, String> {
     let frame = if metric {
         None
     } else {
+        for (r, ring) in rings.iter().enumerate() {
+            for (k, p) in ring.iter().enumerate() {
+                let (lon, lat) = (p[0], p[1]);
+                if !(-90.0..=90.0).contains(&lat) || !(-180.0..=180.0).contains(&lon) {
+                    return Err(format!(
+                        "{} vertex {k}: [{}, {}] is not a WGS 84 longitude/latitude (longitude within ±180°, latitude within ±90°); if the coordinates are metres, mark the file with \"radloc:metric\": true",
+                        ring_name(r),
+                        Compact(lon),
+                        Compact(lat)
+                    ));
+                }
+            }
+        }
         let lon0 = rings[0][0][0];
         let lat0 = rings[0][0][1];
-        if !(-90.0..=90.0).contains(&lat0) || !(-180.0..=180.0).contains(&lon0) {
-            return Err(format!(
-                "coordinates [{lon0}, {lat0}] are not WGS 84 longitude/latitude (mark a metric file with \"radloc:metric\": true)"
-            ));
-        }
         let phi = lat0.to_radians();
         let s = phi.sin();
         let w = (1.0 - WGS84_E2 * s * s).sqrt();
         // Prime-vertical and meridional radii of curvature at lat0.
         let n = WGS84_A / w;
         let m = WGS84_A * (1.0 - WGS84_E2) / (w * w * w);
-        Some((lon0, lat0, n * phi.cos(), m))
+        let (kx, ky) = (n * phi.cos(), m);
+        // The span in degrees and in metres, before anything is projected:
+        // a region of tens of "degrees" is most likely metres read as degrees.
+        let (mut lo, mut hi) = ((lon0, lat0), (lon0, lat0));
+        for p in &rings[0] {
+            lo = (lo.0.min(p[0]), lo.1.min(p[1]));
+            hi = (hi.0.max(p[0]), hi.1.max(p[1]));
+        }
+        let (dlon, dlat) = (hi.0 - lo.0, hi.1 - lo.1);
+        let (wx, wy) = (dlon.to_radians() * kx, dlat.to_radians() * ky);
+        if wx > MAX_EXTENT_M || wy > MAX_EXTENT_M {
+            return Err(format!(
+                "the region spans {}° of longitude × {}° of latitude (about {} km × {} km), more than the {} km a region may span{}",
+                Compact(dlon),
+                Compact(dlat),
+                (wx / 1000.0).round(),
+                (wy / 1000.0).round(),
+                MAX_EXTENT_M / 1000.0,
+                if dlon.max(dlat) >= 5.0 {
+                    "; if the coordinates are metres (a region tens of degrees wide usually is), mark the file with \"radloc:metric\": true"
+                } else {
+                    ""
+                }
+            ));
+        }
+        Some((lon0, lat0, kx, ky))
     };
     let project = |p: &[f64]| match frame {
         None => Point::new(p[0], p[1]),
@@ -150,6 +193,40 @@ mod tests {
         assert_eq!(b[0], Point::new(0.0, 0.0));
         assert!((b[1].x - 72.9).abs() < 0.5, "{:?}", b[1]);
         assert!((b[3].y - 111.2).abs() < 0.5, "{:?}", b[3]);
+    }
+
+    fn polygon(ring: &str) -> String {
+        format!(r#"{{"type":"Polygon","coordinates":[{ring}]}}"#)
+    }
+
+    #[test]
+    fn metres_read_as_degrees_are_a_likely_mistake() {
+        let e = parse(&polygon("[[0,0],[20,0],[20,20],[0,20],[0,0]]")).unwrap_err();
+        assert!(e.contains("20° of longitude × 20° of latitude"), "{e}");
+        assert!(e.contains("100 km") && e.contains("\"radloc:metric\": true"), "{e}");
+    }
+
+    #[test]
+    fn a_degree_or_the_world_is_too_wide() {
+        let e = parse(&polygon("[[16,49],[17,49],[17,50],[16,50],[16,49]]")).unwrap_err();
+        assert!(e.contains("about 73 km × 111 km"), "{e}");
+        assert!(!e.contains("radloc:metric"), "one degree is no sign of metres: {e}");
+        let e = parse(&polygon("[[-180,-80],[180,-80],[180,80],[-180,80],[-180,-80]]"))
+            .unwrap_err();
+        assert!(e.contains("360° of longitude × 160° of latitude"), "{e}");
+    }
+
+    #[test]
+    fn every_vertex_is_a_longitude_latitude() {
+        let e = parse(&polygon(
+            "[[16.6,49.2],[16.601,49.2],[16.601,95],[16.6,49.201],[16.6,49.2]]",
+        ))
+        .unwrap_err();
+        assert!(e.contains("exterior ring's vertex 2: [16.601, 95]"), "{e}");
+        let hole = "[[16.6,49.2],[16.601,49.2],[16.601,49.201],[16.6,49.201],[16.6,49.2]],\
+                    [[16.6005,49.2005],[200,49.2006],[16.6006,49.2006],[16.6005,49.2005]]";
+        let e = parse(&polygon(hole)).unwrap_err();
+        assert!(e.contains("interior ring 1's vertex 1: [200, 49.2006]"), "{e}");
     }
 
     #[test]

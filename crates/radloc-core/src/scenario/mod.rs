@@ -8,7 +8,9 @@ mod geojson_region;
 pub mod raw;
 
 use crate::geometry::{CellGrid, GeometryError, Region};
+use crate::limits;
 use crate::math::{Point, Real};
+use crate::num::{Compact, count};
 use crate::physics::Source;
 use raw::RawRegionTable;
 pub use raw::RawScenario;
@@ -26,26 +28,26 @@ pub const BUILTIN_NAME: &str = "<built-in reference-site>";
 /// known, the line or field.
 #[derive(Debug, Error)]
 pub enum ScenarioError {
-    #[error("{file}: cannot read: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    // The cause is part of the message (and not a `source()`), so that a
+    // printed error chain does not repeat it.
+    #[error("{file}: cannot read: {error}")]
+    Io { file: String, error: std::io::Error },
     #[error("{file}:{line}: {message}")]
     Parse {
         file: String,
         line: usize,
         message: String,
     },
+    /// An invalid value; `key` names the parameters it is about
+    /// (space-separated), so that an override can be blamed for it.
     #[error("{file}: {message}")]
-    Invalid { file: String, message: String },
-    #[error("{file}: region: {source}")]
-    Geometry {
+    Invalid {
         file: String,
-        #[source]
-        source: GeometryError,
+        key: String,
+        message: String,
     },
+    #[error("{file}: region: {error}")]
+    Geometry { file: String, error: GeometryError },
     #[error("--set {assignment}: {message}")]
     Override { assignment: String, message: String },
 }
@@ -284,6 +286,193 @@ fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), Scena
     Ok(())
 }
 
+/// The key of a `KEY=VALUE` assignment.
+fn override_key(assignment: &str) -> &str {
+    assignment
+        .split_once('=')
+        .map(|(k, _)| k)
+        .unwrap_or(assignment)
+        .trim()
+}
+
+/// An error about parameters that an override set is reported against that
+/// `--set`. The built-in scenario is valid, so an error in it with
+/// overrides is theirs even when no key matches.
+fn blame_override(e: ScenarioError, file: &str, overrides: &[String]) -> ScenarioError {
+    let (keys, message): (Vec<&str>, String) = match &e {
+        ScenarioError::Invalid { key, message, .. } => (key.split(' ').collect(), message.clone()),
+        ScenarioError::Geometry { error, .. } => (vec!["region"], format!("region: {error}")),
+        _ => return e,
+    };
+    let related = |o: &str, k: &str| {
+        o == k
+            || k.strip_prefix(o)
+                .is_some_and(|rest| rest.starts_with('.') || rest.starts_with('['))
+            || o.strip_prefix(k).is_some_and(|rest| rest.starts_with('.'))
+    };
+    if let Some(a) = overrides
+        .iter()
+        .rev()
+        .find(|a| keys.iter().any(|k| related(override_key(a), k)))
+    {
+        return ScenarioError::Override {
+            assignment: a.clone(),
+            message,
+        };
+    }
+    if file == BUILTIN_NAME && !overrides.is_empty() {
+        return ScenarioError::Override {
+            assignment: overrides.join(" "),
+            message,
+        };
+    }
+    e
+}
+
+/// The region's coordinates and extent against [`limits`], before any
+/// geometry is computed.
+fn check_region_size(boundary: &[Point], obstacles: &[Vec<Point>]) -> Result<(), String> {
+    let rings = std::iter::once(("the boundary".to_string(), boundary)).chain(
+        obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| (format!("obstacle {i}"), o.as_slice())),
+    );
+    for (name, ring) in rings {
+        for (k, p) in ring.iter().enumerate() {
+            if p.is_finite()
+                && (p.x.abs() > limits::MAX_COORDINATE_M || p.y.abs() > limits::MAX_COORDINATE_M)
+            {
+                return Err(format!(
+                    "region: {name}'s vertex {k} [{}, {}] lies beyond ±{:e} m, the farthest a region's coordinates may reach",
+                    Compact(p.x),
+                    Compact(p.y),
+                    limits::MAX_COORDINATE_M
+                ));
+            }
+        }
+    }
+    let finite: Vec<&Point> = boundary.iter().filter(|p| p.is_finite()).collect();
+    if finite.is_empty() {
+        return Ok(());
+    }
+    let (mut lo, mut hi) = (*finite[0], *finite[0]);
+    for p in finite {
+        lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    let (w, h) = (hi.x - lo.x, hi.y - lo.y);
+    if w > limits::MAX_EXTENT_M || h > limits::MAX_EXTENT_M {
+        return Err(format!(
+            "region: the boundary spans {} m × {} m, more than the {} km a region may span",
+            Compact(w.round()),
+            Compact(h.round()),
+            limits::MAX_EXTENT_M / 1000.0
+        ));
+    }
+    Ok(())
+}
+
+/// The sizes the survey will allocate or loop over, against [`limits`]:
+/// `Err((keys, message))`.
+fn check_sizes(
+    region: &Region,
+    detector: &DetectorParams,
+    robot: &RobotParams,
+    survey: &SurveyParams,
+    planner: &PlannerParams,
+) -> Result<(), (&'static str, String)> {
+    let (lo, hi) = region.bbox();
+    let (w, h) = (hi.x - lo.x, hi.y - lo.y);
+    let dt = detector.sample_period;
+
+    let cs = survey.cell_size;
+    let cells = (w / cs).ceil().max(1.0) * (h / cs).ceil().max(1.0);
+    if cells > limits::MAX_GRID_CELLS {
+        return Err((
+            "survey.cell_size region",
+            format!(
+                "survey.cell_size = {} m over the region's {} m × {} m bounding box makes {} grid cells, more than the {} allowed: use a survey.cell_size of at least {} m",
+                Compact(cs),
+                Compact((w * 10.0).round() / 10.0),
+                Compact((h * 10.0).round() / 10.0),
+                count(cells),
+                count(limits::MAX_GRID_CELLS),
+                Compact(
+                    ((w * h / limits::MAX_GRID_CELLS).sqrt() * 1.01 * 1000.0).ceil() / 1000.0
+                )
+            ),
+        ));
+    }
+
+    for (i, &(v, _)) in robot.actions.iter().enumerate() {
+        let len = v * dt;
+        let points = len / planner.path_check_step;
+        if points > limits::MAX_ARC_POINTS {
+            return Err((
+                "robot.actions detector.sample_period planner.path_check_step",
+                format!(
+                    "robot.actions[{i}]: one step of {} m/s × detector.sample_period {} s = {} m, checked every planner.path_check_step = {} m, takes {} points, more than the {} allowed",
+                    Compact(v),
+                    Compact(dt),
+                    Compact(len),
+                    Compact(planner.path_check_step),
+                    count(points.ceil()),
+                    count(limits::MAX_ARC_POINTS)
+                ),
+            ));
+        }
+    }
+
+    let ls = survey.line_spacing;
+    let lines = h / ls;
+    if lines > limits::MAX_SYSTEMATIC_LINES {
+        return Err((
+            "survey.line_spacing",
+            format!(
+                "survey.line_spacing = {} m over the region's {} m height makes {} systematic lines, more than the {} allowed",
+                Compact(ls),
+                Compact((h * 10.0).round() / 10.0),
+                count(lines.ceil()),
+                count(limits::MAX_SYSTEMATIC_LINES)
+            ),
+        ));
+    }
+    let path = region.free_area() / ls + w;
+    let step = survey.speed * dt;
+    let samples = path / step;
+    if samples > limits::MAX_SYSTEMATIC_SAMPLES {
+        return Err((
+            "survey.speed detector.sample_period survey.line_spacing",
+            format!(
+                "the systematic survey's path of about {} m (survey.line_spacing = {} m), sampled every survey.speed {} m/s × detector.sample_period {} s = {} m, takes about {} samples, more than the {} allowed",
+                count(path),
+                Compact(ls),
+                Compact(survey.speed),
+                Compact(dt),
+                Compact(step),
+                count(samples),
+                count(limits::MAX_SYSTEMATIC_SAMPLES)
+            ),
+        ));
+    }
+    let turn_steps = std::f64::consts::TAU / (robot.turn_rate * dt);
+    if turn_steps > limits::MAX_TURN_STEPS {
+        return Err((
+            "robot.turn_rate detector.sample_period",
+            format!(
+                "robot.turn_rate = {} rad/s × detector.sample_period {} s takes {} steps for a full turn in place, more than the {} allowed",
+                Compact(robot.turn_rate),
+                Compact(dt),
+                count(turn_steps.ceil()),
+                count(limits::MAX_TURN_STEPS)
+            ),
+        ));
+    }
+
+    Ok(())
+}
+
 impl Scenario {
     /// The built-in reference site.
     pub fn reference_site() -> Self {
@@ -300,7 +489,7 @@ impl Scenario {
                 let file = p.display().to_string();
                 let text = std::fs::read_to_string(p).map_err(|source| ScenarioError::Io {
                     file: file.clone(),
-                    source,
+                    error: source,
                 })?;
                 Self::from_toml_str(&text, &file, p.parent(), overrides)
             }
@@ -308,7 +497,8 @@ impl Scenario {
     }
 
     /// Parses and validates scenario text. `base` resolves relative paths
-    /// (a GeoJSON region).
+    /// (a GeoJSON region). An invalid value that came from an override is
+    /// reported against that `--set KEY=VALUE`, not against the file.
     pub fn from_toml_str(
         text: &str,
         file: &str,
@@ -321,6 +511,14 @@ impl Scenario {
                 toml::from_str(text).map_err(|e| parse_error(file, text, e))?;
             for a in overrides {
                 apply_override(&mut table, a)?;
+                // Converted after each override, so that a type error names
+                // the `--set` that caused it.
+                let _: RawScenario = toml::Value::Table(table.clone()).try_into().map_err(
+                    |e: toml::de::Error| ScenarioError::Override {
+                        assignment: a.clone(),
+                        message: e.message().trim().replace('\n', " "),
+                    },
+                )?;
             }
             raw = toml::Value::Table(table)
                 .try_into()
@@ -329,7 +527,7 @@ impl Scenario {
                     message: e.message().trim().replace('\n', " "),
                 })?;
         }
-        Self::validate(raw, file, base)
+        Self::validate(raw, file, base).map_err(|e| blame_override(e, file, overrides))
     }
 
     /// Validates a parsed scenario.
@@ -338,8 +536,9 @@ impl Scenario {
         file: &str,
         base: Option<&Path>,
     ) -> Result<Self, ScenarioError> {
-        let invalid = |m: String| ScenarioError::Invalid {
+        let invalid = |key: &str, m: String| ScenarioError::Invalid {
             file: file.into(),
+            key: key.into(),
             message: m,
         };
         // Region.
@@ -347,11 +546,12 @@ impl Scenario {
             toml::Value::String(p) => load_geojson(file, base, p)?,
             v @ toml::Value::Table(_) => {
                 let t: RawRegionTable = v.clone().try_into().map_err(|e: toml::de::Error| {
-                    invalid(format!("region: {}", e.message().trim()))
+                    invalid("region", format!("region: {}", e.message().trim()))
                 })?;
                 match (t.boundary, t.geojson) {
                     (Some(_), Some(_)) => {
                         return Err(invalid(
+                            "region",
                             "region: give `boundary` or `geojson`, not both".into(),
                         ));
                     }
@@ -371,44 +571,60 @@ impl Scenario {
                             .map(|r| r.iter().map(|&a| a.into()).collect())
                             .collect(),
                     ),
-                    (None, None) => return Err(invalid("region: missing `boundary`".into())),
+                    (None, None) => {
+                        return Err(invalid("region", "region: missing `boundary`".into()));
+                    }
                 }
             }
             _ => {
                 return Err(invalid(
+                    "region",
                     "region: expected a table or a GeoJSON file name".into(),
                 ));
             }
         };
+        check_region_size(&boundary, &obstacles).map_err(|m| invalid("region", m))?;
         let region =
-            Region::new(&boundary, &obstacles).map_err(|source| ScenarioError::Geometry {
+            Region::new(&boundary, &obstacles).map_err(|error| ScenarioError::Geometry {
                 file: file.into(),
-                source,
+                error,
             })?;
 
         // Sources.
         let mut sources = Vec::new();
         for (i, s) in raw.sources.iter().enumerate() {
+            let key = format!("sources[{i}]");
             let label = s.label.clone().unwrap_or_else(|| format!("S{}", i + 1));
             let p: Point = s.position.into();
             if !p.is_finite() || !region.in_boundary(p) {
-                return Err(invalid(format!(
-                    "sources[{i}] ({label}): position [{}, {}] is outside the boundary",
-                    s.position[0], s.position[1]
-                )));
+                return Err(invalid(
+                    &key,
+                    format!(
+                        "sources[{i}] ({label}): position [{}, {}] is outside the boundary",
+                        Compact(s.position[0]),
+                        Compact(s.position[1])
+                    ),
+                ));
             }
             if !(s.intensity.is_finite() && s.intensity > 0.0) {
-                return Err(invalid(format!(
-                    "sources[{i}] ({label}): intensity must be a positive rate, got {}",
-                    s.intensity
-                )));
+                return Err(invalid(
+                    &key,
+                    format!(
+                        "sources[{i}] ({label}): intensity must be a positive rate, got {}",
+                        Compact(s.intensity)
+                    ),
+                ));
             }
             if let Some(a) = s.activity_mbq
                 && !(a.is_finite() && a >= 0.0)
             {
-                return Err(invalid(format!(
-                    "sources[{i}] ({label}): activity_mbq must be non-negative, got {a}"
-                )));
+                return Err(invalid(
+                    &key,
+                    format!(
+                        "sources[{i}] ({label}): activity_mbq must be non-negative, got {}",
+                        Compact(a)
+                    ),
+                ));
             }
             sources.push(TrueSource {
                 label,
@@ -423,21 +639,30 @@ impl Scenario {
             if v.is_finite() && v > 0.0 {
                 Ok(v)
             } else {
-                Err(invalid(format!("{name} must be positive, got {v}")))
+                Err(invalid(
+                    name,
+                    format!("{name} must be positive, got {}", Compact(v)),
+                ))
             }
         };
         let non_negative = |name: &str, v: f64| -> Result<f64, ScenarioError> {
             if v.is_finite() && v >= 0.0 {
                 Ok(v)
             } else {
-                Err(invalid(format!("{name} must be non-negative, got {v}")))
+                Err(invalid(
+                    name,
+                    format!("{name} must be non-negative, got {}", Compact(v)),
+                ))
             }
         };
         let probability = |name: &str, v: f64| -> Result<f64, ScenarioError> {
             if (0.0..=1.0).contains(&v) {
                 Ok(v)
             } else {
-                Err(invalid(format!("{name} must be within 0..1, got {v}")))
+                Err(invalid(
+                    name,
+                    format!("{name} must be within 0..1, got {}", Compact(v)),
+                ))
             }
         };
 
@@ -460,36 +685,52 @@ impl Scenario {
                 "paralyzable" => CountModel::Paralyzable,
                 "poisson" => CountModel::Poisson,
                 o => {
-                    return Err(invalid(format!(
-                        "detector.counts must be \"paralyzable\" or \"poisson\", got {o:?}"
-                    )));
+                    return Err(invalid(
+                        "detector.counts",
+                        format!(
+                            "detector.counts must be \"paralyzable\" or \"poisson\", got {o:?}"
+                        ),
+                    ));
                 }
             },
         };
 
         let r = &raw.robot;
         if r.actions.is_empty() {
-            return Err(invalid("robot.actions must not be empty".into()));
+            return Err(invalid(
+                "robot.actions",
+                "robot.actions must not be empty".into(),
+            ));
         }
         for (i, a) in r.actions.iter().enumerate() {
             if !(a[0].is_finite() && a[0] > 0.0 && a[1].is_finite()) {
-                return Err(invalid(format!(
-                    "robot.actions[{i}]: need a positive finite speed and a finite turn rate, got [{}, {}]",
-                    a[0], a[1]
-                )));
+                return Err(invalid(
+                    "robot.actions",
+                    format!(
+                        "robot.actions[{i}]: need a positive finite speed and a finite turn rate, got [{}, {}]",
+                        Compact(a[0]),
+                        Compact(a[1])
+                    ),
+                ));
             }
         }
         let start = match &r.start {
             toml::Value::String(s) if s == "random-vertex" => StartSpec::RandomVertex,
             toml::Value::String(s) if s.starts_with("vertex:") => {
                 let k: usize = s[7..].parse().map_err(|_| {
-                    invalid(format!("robot.start: cannot read a vertex index in {s:?}"))
+                    invalid(
+                        "robot.start",
+                        format!("robot.start: cannot read a vertex index in {s:?}"),
+                    )
                 })?;
                 if k >= region.boundary().len() {
-                    return Err(invalid(format!(
-                        "robot.start: vertex {k} does not exist (the boundary has {})",
-                        region.boundary().len()
-                    )));
+                    return Err(invalid(
+                        "robot.start",
+                        format!(
+                            "robot.start: vertex {k} does not exist (the boundary has {})",
+                            region.boundary().len()
+                        ),
+                    ));
                 }
                 StartSpec::Vertex(k)
             }
@@ -501,15 +742,26 @@ impl Scenario {
                         StartSpec::Position(Point::new(x, y))
                     }
                     (Some(x), Some(y)) => {
-                        return Err(invalid(format!(
-                            "robot.start: [{x}, {y}] is not in the free region"
-                        )));
+                        return Err(invalid(
+                            "robot.start",
+                            format!(
+                                "robot.start: [{}, {}] is not in the free region",
+                                Compact(x),
+                                Compact(y)
+                            ),
+                        ));
                     }
-                    _ => return Err(invalid("robot.start: expected [x, y] numbers".into())),
+                    _ => {
+                        return Err(invalid(
+                            "robot.start",
+                            "robot.start: expected [x, y] numbers".into(),
+                        ));
+                    }
                 }
             }
             _ => {
                 return Err(invalid(
+                    "robot.start",
                     "robot.start: expected \"random-vertex\", \"vertex:K\" or [x, y]".into(),
                 ));
             }
@@ -523,7 +775,18 @@ impl Scenario {
         let s = &raw.survey;
         if s.min_samples_per_cell == 0 {
             return Err(invalid(
+                "survey.min_samples_per_cell",
                 "survey.min_samples_per_cell must be at least 1".into(),
+            ));
+        }
+        if s.max_iterations > limits::MAX_ITERATIONS {
+            return Err(invalid(
+                "survey.max_iterations",
+                format!(
+                    "survey.max_iterations = {} is more than the {} iterations a survey may take",
+                    count(s.max_iterations as Real),
+                    count(limits::MAX_ITERATIONS as Real)
+                ),
             ));
         }
         let survey = SurveyParams {
@@ -536,32 +799,59 @@ impl Scenario {
 
         let f = &raw.filter;
         if f.particles == 0 {
-            return Err(invalid("filter.particles must be at least 1".into()));
+            return Err(invalid(
+                "filter.particles",
+                "filter.particles must be at least 1".into(),
+            ));
         }
         if f.max_sources == 0 || f.max_sources > 64 {
-            return Err(invalid(format!(
-                "filter.max_sources must be within 1..64, got {}",
-                f.max_sources
-            )));
+            return Err(invalid(
+                "filter.max_sources",
+                format!(
+                    "filter.max_sources must be within 1..64, got {}",
+                    f.max_sources
+                ),
+            ));
+        }
+        let bytes = limits::filter_bytes(f.particles, f.max_sources);
+        if bytes > limits::MAX_FILTER_BYTES {
+            return Err(invalid(
+                "filter.particles",
+                format!(
+                    "filter.particles = {} of up to filter.max_sources = {} sources need about {} of memory, more than the {} the filter may take: use fewer particles",
+                    count(f.particles as Real),
+                    f.max_sources,
+                    limits::human_bytes(bytes),
+                    limits::human_bytes(limits::MAX_FILTER_BYTES)
+                ),
+            ));
         }
         non_negative("filter.background_min", f.background_min)?;
         positive("filter.background_max", f.background_max)?;
         if f.background_min >= f.background_max {
-            return Err(invalid(format!(
-                "filter.background_min ({}) must be below filter.background_max ({})",
-                f.background_min, f.background_max
-            )));
+            return Err(invalid(
+                "filter.background_min filter.background_max",
+                format!(
+                    "filter.background_min ({}) must be below filter.background_max ({})",
+                    Compact(f.background_min),
+                    Compact(f.background_max)
+                ),
+            ));
         }
         if !(f.resample_threshold.is_finite() && f.resample_threshold >= 0.0) {
-            return Err(invalid(format!(
-                "filter.resample_threshold must be non-negative, got {}",
-                f.resample_threshold
-            )));
+            return Err(invalid(
+                "filter.resample_threshold",
+                format!(
+                    "filter.resample_threshold must be non-negative, got {}",
+                    Compact(f.resample_threshold)
+                ),
+            ));
         }
         probability("filter.birth_probability", f.birth_probability)?;
         probability("filter.death_probability", f.death_probability)?;
         if f.birth_probability + f.death_probability > 1.0 {
             return Err(invalid(
+                "filter.birth_probability filter.death_probability",
                 "filter.birth_probability + filter.death_probability must not exceed 1".into(),
             ));
         }
@@ -582,9 +872,12 @@ impl Scenario {
                 "measured" => BirthProposal::Measured,
                 "dead-time-aware" => BirthProposal::DeadTimeAware,
                 o => {
-                    return Err(invalid(format!(
-                        "filter.birth_proposal must be \"measured\" or \"dead-time-aware\", got {o:?}"
-                    )));
+                    return Err(invalid(
+                        "filter.birth_proposal",
+                        format!(
+                            "filter.birth_proposal must be \"measured\" or \"dead-time-aware\", got {o:?}"
+                        ),
+                    ));
                 }
             },
             valid_variance: positive("filter.valid_variance", f.valid_variance)?,
@@ -601,18 +894,22 @@ impl Scenario {
                 "max" => EntropyScaling::Max,
                 "min-max" => EntropyScaling::MinMax,
                 o => {
-                    return Err(invalid(format!(
-                        "planner.entropy_scaling must be \"max\" or \"min-max\", got {o:?}"
-                    )));
+                    return Err(invalid(
+                        "planner.entropy_scaling",
+                        format!(
+                            "planner.entropy_scaling must be \"max\" or \"min-max\", got {o:?}"
+                        ),
+                    ));
                 }
             },
             eight_connected: match p.neighbourhood {
                 8 => true,
                 4 => false,
                 o => {
-                    return Err(invalid(format!(
-                        "planner.neighbourhood must be 4 or 8, got {o}"
-                    )));
+                    return Err(invalid(
+                        "planner.neighbourhood",
+                        format!("planner.neighbourhood must be 4 or 8, got {o}"),
+                    ));
                 }
             },
             path_check_step: positive("planner.path_check_step", p.path_check_step)?,
@@ -622,18 +919,24 @@ impl Scenario {
                 "cheapest" => TargetRule::Cheapest,
                 "curiosity-per-cost" => TargetRule::CuriosityPerCost,
                 o => {
-                    return Err(invalid(format!(
-                        "planner.target must be \"most-curious\", \"most-curious-any\", \"cheapest\" or \"curiosity-per-cost\", got {o:?}"
-                    )));
+                    return Err(invalid(
+                        "planner.target",
+                        format!(
+                            "planner.target must be \"most-curious\", \"most-curious-any\", \"cheapest\" or \"curiosity-per-cost\", got {o:?}"
+                        ),
+                    ));
                 }
             },
             steering: match p.steering.as_str() {
                 "lookahead" => SteeringRule::Lookahead,
                 "next-cell" => SteeringRule::NextCell,
                 o => {
-                    return Err(invalid(format!(
-                        "planner.steering must be \"lookahead\" or \"next-cell\", got {o:?}"
-                    )));
+                    return Err(invalid(
+                        "planner.steering",
+                        format!(
+                            "planner.steering must be \"lookahead\" or \"next-cell\", got {o:?}"
+                        ),
+                    ));
                 }
             },
             carrot: {
@@ -644,20 +947,26 @@ impl Scenario {
             curiosity_tie: {
                 let t = non_negative("planner.curiosity_tie", p.curiosity_tie)?;
                 if t >= 1.0 {
-                    return Err(invalid(format!(
-                        "planner.curiosity_tie must be below 1, got {t}"
-                    )));
+                    return Err(invalid(
+                        "planner.curiosity_tie",
+                        format!("planner.curiosity_tie must be below 1, got {}", Compact(t)),
+                    ));
                 }
                 t
             },
         };
 
+        check_sizes(&region, &detector, &robot, &survey, &planner)
+            .map_err(|(key, m)| invalid(key, m))?;
         let grid = CellGrid::new(&region, survey.cell_size);
         if grid.is_empty() {
-            return Err(invalid(format!(
-                "no free cell at survey.cell_size = {} m: the region is too small for it",
-                survey.cell_size
-            )));
+            return Err(invalid(
+                "survey.cell_size",
+                format!(
+                    "no free cell at survey.cell_size = {} m: the region is too small for it",
+                    Compact(survey.cell_size)
+                ),
+            ));
         }
 
         Ok(Self {
@@ -699,9 +1008,10 @@ fn load_geojson(
     let shown = path.display().to_string();
     let text = std::fs::read_to_string(&path).map_err(|source| ScenarioError::Io {
         file: shown.clone(),
-        source,
+        error: source,
     })?;
     geojson_region::parse(&text).map_err(|message| ScenarioError::Invalid {
+        key: "region".into(),
         file: format!("{shown} (region of {file})"),
         message,
     })
