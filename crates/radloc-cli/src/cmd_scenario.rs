@@ -49,7 +49,10 @@ pub fn run(a: Args) -> Result<ExitCode> {
             C(s.region.free_area())
         );
         outln!("boundary   {} vertices", s.region.boundary().len());
-        let oa: Vec<String> = obstacle_areas.iter().map(|a| format!("{:.2}", C(*a))).collect();
+        let oa: Vec<String> = obstacle_areas
+            .iter()
+            .map(|a| format!("{:.2}", C(*a)))
+            .collect();
         outln!(
             "obstacles  {} ({} m²)",
             obstacle_areas.len(),

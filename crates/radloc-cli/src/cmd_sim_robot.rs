@@ -7,10 +7,10 @@ use crate::cmd_online::listen_addr;
 use crate::common::{RunArgs, ScenarioArgs};
 use crate::output::print_summary;
 use anyhow::{Context, Result, bail};
+use radloc_core::num::Compact;
 use radloc_online::robot::{SimRobot, TcpLink};
 use radloc_online::server::Latencies;
 use radloc_sim::survey::{ActiveOptions, RunSeed};
-use radloc_core::num::Compact;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -31,7 +31,12 @@ pub struct Args {
     pub start: Option<usize>,
     /// How long to keep trying to connect, and to reconnect after a lost
     /// connection (seconds, at most 86400: one day).
-    #[arg(long, value_name = "SECS", default_value_t = 10.0, allow_negative_numbers = true)]
+    #[arg(
+        long,
+        value_name = "SECS",
+        default_value_t = 10.0,
+        allow_negative_numbers = true
+    )]
     pub retry: f64,
 }
 

@@ -3,10 +3,10 @@
 use crate::figures::{FigureObserver, SnapshotSpec};
 use anyhow::{Context, Result};
 use radloc_core::Scenario;
+use radloc_core::num::Compact as C;
 use radloc_sim::csv_io::write_measurements;
 use radloc_sim::summary::Summary;
 use radloc_sim::survey::SurveyRun;
-use radloc_core::num::Compact as C;
 use std::path::Path;
 
 pub fn summary_of(run: &SurveyRun, scenario: &Scenario) -> Summary {

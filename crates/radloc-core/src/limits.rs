@@ -97,7 +97,14 @@ mod tests {
 
     #[test]
     fn the_papers_site_is_far_inside_every_limit() {
-        assert!(filter_bytes(10_000, 10) < MAX_FILTER_BYTES / 100.0);
-        assert!(0.6 * 1.0 / 0.05 < MAX_ARC_POINTS / 100.0);
+        let s = crate::Scenario::reference_site();
+        assert!(filter_bytes(s.filter.particles, s.filter.max_sources) < MAX_FILTER_BYTES / 100.0);
+        let fastest = s.robot.actions.iter().map(|a| a.0).fold(0.0, Real::max);
+        let points = fastest * s.detector.sample_period / s.planner.path_check_step;
+        assert!(points < MAX_ARC_POINTS / 100.0, "{points}");
+        let (lo, hi) = s.region.bbox();
+        assert!(hi.x - lo.x < MAX_EXTENT_M / 1000.0);
+        let grid = (s.cells().nx * s.cells().ny) as Real;
+        assert!(grid < MAX_GRID_CELLS / 1000.0);
     }
 }

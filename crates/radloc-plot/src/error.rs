@@ -19,10 +19,16 @@ pub enum PlotError {
     Encode { path: PathBuf, message: String },
     /// Writing a file failed.
     #[error("writing {path}: {error}")]
-    Write { path: PathBuf, error: std::io::Error },
+    Write {
+        path: PathBuf,
+        error: std::io::Error,
+    },
     /// Reading a file (a figure for a report) failed.
     #[error("reading {path}: {error}")]
-    Read { path: PathBuf, error: std::io::Error },
+    Read {
+        path: PathBuf,
+        error: std::io::Error,
+    },
 }
 
 /// An error raised inside a drawing routine, before the output path is known.

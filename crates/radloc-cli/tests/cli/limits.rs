@@ -50,11 +50,20 @@ fn particles_beyond_the_memory_limit() {
 fn action_speed_and_check_step() {
     set_fails(
         "robot.actions=[[1e300, 0]]",
-        &["robot.actions[0]", "1e300 m/s", "2e301 points", "10 000 allowed"],
+        &[
+            "robot.actions[0]",
+            "1e300 m/s",
+            "2e301 points",
+            "10 000 allowed",
+        ],
     );
     set_fails(
         "planner.path_check_step=1e-9",
-        &["planner.path_check_step = 1e-9 m", "600 000 000 points", "10 000 allowed"],
+        &[
+            "planner.path_check_step = 1e-9 m",
+            "600 000 000 points",
+            "10 000 allowed",
+        ],
     );
 }
 
@@ -62,7 +71,11 @@ fn action_speed_and_check_step() {
 fn systematic_lines_and_samples() {
     set_fails(
         "survey.line_spacing=1e-6",
-        &["survey.line_spacing = 1e-6 m", "16 400 000 systematic lines", "100 000 allowed"],
+        &[
+            "survey.line_spacing = 1e-6 m",
+            "16 400 000 systematic lines",
+            "100 000 allowed",
+        ],
     );
     set_fails(
         "survey.speed=1e-9",
@@ -74,11 +87,19 @@ fn systematic_lines_and_samples() {
 fn sample_period_either_way() {
     set_fails(
         "detector.sample_period=1e-9",
-        &["detector.sample_period 1e-9 s", "samples", "1 000 000 allowed"],
+        &[
+            "detector.sample_period 1e-9 s",
+            "samples",
+            "1 000 000 allowed",
+        ],
     );
     set_fails(
         "detector.sample_period=1e9",
-        &["detector.sample_period 1e9 s", "1.2e10 points", "10 000 allowed"],
+        &[
+            "detector.sample_period 1e9 s",
+            "1.2e10 points",
+            "10 000 allowed",
+        ],
     );
 }
 
@@ -86,7 +107,11 @@ fn sample_period_either_way() {
 fn turn_rate_and_iteration_cap() {
     set_fails(
         "robot.turn_rate=1e-6",
-        &["robot.turn_rate = 1e-6 rad/s", "full turn", "10 000 allowed"],
+        &[
+            "robot.turn_rate = 1e-6 rad/s",
+            "full turn",
+            "10 000 allowed",
+        ],
     );
     set_fails(
         "survey.max_iterations=1000000000000",
@@ -113,7 +138,11 @@ fn geojson_regions_in_metres_or_out_of_range() {
     geojson_fails(
         "metres",
         "[[0,0],[20,0],[20,20],[0,20],[0,0]]",
-        &["20° of longitude × 20° of latitude", "100 km", "\"radloc:metric\": true"],
+        &[
+            "20° of longitude × 20° of latitude",
+            "100 km",
+            "\"radloc:metric\": true",
+        ],
     );
     // A latitude out of range in a later vertex (not only the first).
     geojson_fails(

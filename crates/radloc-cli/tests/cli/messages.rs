@@ -71,7 +71,13 @@ fn set_errors_blame_the_set() {
     let d = tmp("msg-set");
     let f = scenario_file(&d, &format!("{SQUARE}[detector]\nheight = -1\n"));
     fails_with(
-        &radloc(&["scenario", "--scenario", &f, "--set", "filter.particles=500"]),
+        &radloc(&[
+            "scenario",
+            "--scenario",
+            &f,
+            "--set",
+            "filter.particles=500",
+        ]),
         &[&format!("{f}: detector.height must be positive")],
     );
     // A region override blames the override.

@@ -203,16 +203,24 @@ mod tests {
     fn metres_read_as_degrees_are_a_likely_mistake() {
         let e = parse(&polygon("[[0,0],[20,0],[20,20],[0,20],[0,0]]")).unwrap_err();
         assert!(e.contains("20° of longitude × 20° of latitude"), "{e}");
-        assert!(e.contains("100 km") && e.contains("\"radloc:metric\": true"), "{e}");
+        assert!(
+            e.contains("100 km") && e.contains("\"radloc:metric\": true"),
+            "{e}"
+        );
     }
 
     #[test]
     fn a_degree_or_the_world_is_too_wide() {
         let e = parse(&polygon("[[16,49],[17,49],[17,50],[16,50],[16,49]]")).unwrap_err();
         assert!(e.contains("about 73 km × 111 km"), "{e}");
-        assert!(!e.contains("radloc:metric"), "one degree is no sign of metres: {e}");
-        let e = parse(&polygon("[[-180,-80],[180,-80],[180,80],[-180,80],[-180,-80]]"))
-            .unwrap_err();
+        assert!(
+            !e.contains("radloc:metric"),
+            "one degree is no sign of metres: {e}"
+        );
+        let e = parse(&polygon(
+            "[[-180,-80],[180,-80],[180,80],[-180,80],[-180,-80]]",
+        ))
+        .unwrap_err();
         assert!(e.contains("360° of longitude × 160° of latitude"), "{e}");
     }
 
@@ -226,7 +234,10 @@ mod tests {
         let hole = "[[16.6,49.2],[16.601,49.2],[16.601,49.201],[16.6,49.201],[16.6,49.2]],\
                     [[16.6005,49.2005],[200,49.2006],[16.6006,49.2006],[16.6005,49.2005]]";
         let e = parse(&polygon(hole)).unwrap_err();
-        assert!(e.contains("interior ring 1's vertex 1: [200, 49.2006]"), "{e}");
+        assert!(
+            e.contains("interior ring 1's vertex 1: [200, 49.2006]"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -398,9 +398,7 @@ fn check_sizes(
                 Compact((h * 10.0).round() / 10.0),
                 count(cells),
                 count(limits::MAX_GRID_CELLS),
-                Compact(
-                    ((w * h / limits::MAX_GRID_CELLS).sqrt() * 1.01 * 1000.0).ceil() / 1000.0
-                )
+                Compact(((w * h / limits::MAX_GRID_CELLS).sqrt() * 1.01 * 1000.0).ceil() / 1000.0)
             ),
         ));
     }
