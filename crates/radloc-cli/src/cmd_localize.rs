@@ -4,7 +4,8 @@ use crate::common::{RunArgs, ScenarioArgs};
 use crate::figures::draw_survey;
 use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::Result;
-use radloc_sim::survey::{NoObserver, PlannerKind, RunSeed, replay};
+use indicatif::{ProgressBar, ProgressStyle};
+use radloc_sim::survey::{IterationView, NoObserver, PlannerKind, RunSeed, SurveyObserver, replay};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,29 +23,65 @@ pub struct Args {
     pub figures: FigureArgs,
 }
 
+/// A progress bar over the measurements (on stderr, drawn only when it is
+/// a terminal), in front of the figure observer.
+struct Progress<'a> {
+    bar: ProgressBar,
+    inner: &'a mut dyn SurveyObserver,
+}
+
+impl SurveyObserver for Progress<'_> {
+    fn on_iteration(&mut self, view: &IterationView<'_>) {
+        self.inner.on_iteration(view);
+        self.bar.inc(1);
+    }
+}
+
+fn progress_bar(len: usize) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} measurements  {per_sec}  ETA {eta}",
+        )
+        .expect("valid template"),
+    );
+    bar
+}
+
 pub fn run(a: Args) -> Result<ExitCode> {
     let scenario = a.scenario.load()?;
-    let ms = radloc_online::read_measurements_any(&a.measurements, &scenario.region)?;
+    let input = radloc_online::read_input(&a.measurements, &scenario, Some(a.run.seed))?;
+    for w in &input.warnings {
+        eprintln!("radloc localize: warning: {w}");
+    }
+    let ms = &input.measurements;
     let out = a.run.out_dir()?;
     let seed = RunSeed {
         seed: a.run.seed,
         run: 0,
     };
     let mut obs = a.figures.observer(&scenario, out.is_some(), false)?;
-    let observer: &mut dyn radloc_sim::survey::SurveyObserver = match obs.as_mut() {
+    let inner: &mut dyn SurveyObserver = match obs.as_mut() {
         Some(o) => o,
         None => &mut NoObserver,
     };
+    let mut progress = Progress {
+        bar: progress_bar(ms.len()),
+        inner,
+    };
     let run = replay(
         &scenario,
-        &ms,
+        ms,
         seed,
         PlannerKind::Systematic,
         false,
-        observer,
-    )?;
+        &mut progress,
+    );
+    progress.bar.finish_and_clear();
+    let run = run?;
     let mut s = summary_of(&run, &scenario);
     s.planner = "localize".into();
+    s.input = Some(input.summary);
     if let Some(dir) = &out {
         write_files(dir, &s, &run, false)?;
         if let Some(o) = &obs {
@@ -57,4 +94,34 @@ pub fn run(a: Args) -> Result<ExitCode> {
         print_summary(&s)?;
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_sim::survey::simulate_systematic;
+
+    /// Counts the iterations it sees.
+    struct Count(usize);
+    impl SurveyObserver for Count {
+        fn on_iteration(&mut self, _: &IterationView<'_>) {
+            self.0 += 1;
+        }
+    }
+
+    #[test]
+    fn the_bar_advances_once_per_measurement_and_passes_every_iteration_on() {
+        let s = radloc_core::Scenario::load(None, &["filter.particles=200".into()]).unwrap();
+        let seed = RunSeed { seed: 1, run: 0 };
+        let ms = simulate_systematic(&s, seed, false);
+        let ms = &ms[..50];
+        let mut inner = Count(0);
+        let mut p = Progress {
+            bar: progress_bar(ms.len()),
+            inner: &mut inner,
+        };
+        replay(&s, ms, seed, PlannerKind::Systematic, false, &mut p).unwrap();
+        assert_eq!((p.bar.position(), p.bar.length()), (50, Some(50)));
+        assert_eq!(inner.0, 50);
+    }
 }

@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 use radloc_core::Scenario;
 use radloc_core::num::Compact as C;
 use radloc_sim::csv_io::write_measurements;
-use radloc_sim::summary::Summary;
+use radloc_sim::summary::{InputSummary, Summary};
 use radloc_sim::survey::SurveyRun;
 use std::path::Path;
 
@@ -40,12 +40,37 @@ fn fmt_opt<T: std::fmt::Display>(v: Option<T>) -> String {
     v.map(|x| x.to_string()).unwrap_or_else(|| "-".into())
 }
 
+/// What became of the measurements given: "10000 measurements (csv): 3523
+/// used, 6477 outside the free region".
+fn input_line(i: &InputSummary) -> String {
+    let mut parts = vec![format!("{} used", i.used)];
+    for (n, what) in [
+        (i.repeated, "repeated"),
+        (i.skipped_outside_region, "outside the free region"),
+        (i.skipped_impossible_rate, "with an impossible rate"),
+        (i.skipped_bad_time, "refused for their time"),
+        (i.skipped_other, "refused by the filter"),
+    ] {
+        if n > 0 {
+            parts.push(format!("{n} {what}"));
+        }
+    }
+    format!(
+        "{} measurements ({}): {}",
+        i.rows,
+        i.format,
+        parts.join(", ")
+    )
+}
+
 /// The terminal summary.
 pub fn print_summary(s: &Summary) -> Result<()> {
     let state = if s.capped {
         "capped (not every cell visited)"
     } else if s.completed {
         "completed (every cell visited)"
+    } else if s.input.as_ref().is_some_and(|i| i.used < i.rows) {
+        "not every cell visited"
     } else {
         "all measurements used"
     };
@@ -59,6 +84,9 @@ pub fn print_summary(s: &Summary) -> Result<()> {
     );
     if let Some(v) = s.start_vertex {
         outln!("start      boundary vertex {v}");
+    }
+    if let Some(i) = &s.input {
+        outln!("input      {}", input_line(i));
     }
     let modes: Vec<String> = s
         .modes

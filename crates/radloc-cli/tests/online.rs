@@ -130,8 +130,9 @@ fn radloc(args: &[&str], cwd: &Path) -> std::process::Output {
 
 fn summary_json(bytes: &[u8]) -> serde_json::Value {
     let mut v: serde_json::Value = serde_json::from_slice(bytes).unwrap();
-    // The only fields that may differ: who drove, and how long it took.
-    for k in ["planner", "wall_time_s"] {
+    // The only fields that may differ: who drove, how long it took, and
+    // the live session's account of the lines it was sent.
+    for k in ["planner", "wall_time_s", "input"] {
         v.as_object_mut().unwrap().remove(k);
     }
     v
@@ -205,8 +206,9 @@ fn a_killed_server_resumed_from_its_record_ends_like_an_uninterrupted_one() {
     let summary = robot.run(&mut link).unwrap();
     let printed = second.wait();
     let mut got = serde_json::to_value(&summary).unwrap();
-    got.as_object_mut().unwrap().remove("planner");
-    got.as_object_mut().unwrap().remove("wall_time_s");
+    for k in ["planner", "wall_time_s", "input"] {
+        got.as_object_mut().unwrap().remove(k);
+    }
     let mut want = summary_json(&want.stdout);
     // The server does not know where the robot started.
     want.as_object_mut()
@@ -302,4 +304,103 @@ fn stdin_mode_answers_every_line_and_ends_with_a_summary() {
         .unwrap();
     assert_eq!(other.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&other.stderr).contains("--seed 1"));
+}
+
+/// `radloc online` over stdin with `args`, fed `lines`: the reply lines.
+fn online_stdin(args: &[&str], lines: &[String], cwd: &Path) -> (Vec<serde_json::Value>, String) {
+    let mut child = Command::new(RADLOC)
+        .arg("online")
+        .args(args)
+        .args(SET)
+        .current_dir(cwd)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    for l in lines {
+        writeln!(stdin, "{l}").unwrap();
+    }
+    drop(stdin);
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(out.status.success(), "{err}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    for field in ["expected_source_count", "estimated_background"] {
+        assert!(!text.contains(&format!("\"{field}\":null")), "{text}");
+    }
+    let replies = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    (replies, err)
+}
+
+#[test]
+fn a_poisonous_line_is_refused_and_stays_refused_on_resume() {
+    let dir = TempDir::new("poison");
+    let z = |t: f64, x: f64, cps: &str| {
+        format!(r#"{{"t": {t}, "x": {x}, "y": 5.0, "heading": 0.3, "cps": {cps}}}"#)
+    };
+    let lines = [
+        z(0.0, 5.0, "612.0"),
+        z(1.0, 5.3, "1e300"),
+        z(1.0, 5.3, "640.0"),
+        z(1e308, 5.6, "630.0"),
+        z(2.0, 5.6, "630.0"),
+        z(200000.0, 5.9, "630.0"),
+        z(3.0, 5.9, "50000"),
+        z(3.0, 5.9, "655.0"),
+    ];
+    let (replies, _) = online_stdin(&["--record", "r.jsonl"], &lines, &dir.0);
+    let kinds: Vec<&str> = replies
+        .iter()
+        .map(|v| v["type"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            "command", "error", "command", "error", "command", "error", "error", "command",
+            "summary"
+        ]
+    );
+    for (k, needle) in [
+        (1, "above what the detector can report"),
+        (3, "out of range"),
+        (5, "time jumps ahead"),
+        (6, "above what the detector can report"),
+    ] {
+        let e = replies[k]["error"].as_str().unwrap();
+        assert!(e.contains(needle), "{e}");
+    }
+    for r in &replies[..8] {
+        if r["type"] == "command" {
+            assert!(
+                r["expected_source_count"].as_f64().unwrap().is_finite(),
+                "{r}"
+            );
+        }
+    }
+    let summary = &replies[8];
+    assert_eq!(summary["iterations"], 4);
+    assert_eq!(summary["input"]["rows"], 8);
+    assert_eq!(summary["input"]["used"], 4);
+    assert_eq!(summary["input"]["skipped_impossible_rate"], 2);
+    assert_eq!(summary["input"]["skipped_bad_time"], 2);
+    // Resumed, the record's refused lines are refused again (every reply
+    // checked), and the session goes on from its 4 measurements.
+    let more = [z(4.0, 6.2, "660.0")];
+    let (replies, err) = online_stdin(&["--resume", "r.jsonl"], &more, &dir.0);
+    assert!(err.contains("4 measurements used"), "{err}");
+    assert_eq!(replies[0]["type"], "command");
+    assert_eq!(replies[0]["iteration"], 5);
+    assert!(
+        replies[0]["expected_source_count"]
+            .as_f64()
+            .unwrap()
+            .is_finite()
+    );
+    assert_eq!(replies[1]["input"]["skipped_impossible_rate"], 2);
+    assert_eq!(replies[1]["input"]["used"], 5);
 }

@@ -51,6 +51,39 @@ pub fn dead_time_peak(tau: Real) -> Real {
     1.0 / (std::f64::consts::E * tau)
 }
 
+/// No counter reports more than this (cps): one count per nanosecond. The
+/// bound of [`max_plausible_rate`] without dead time.
+pub const MAX_RATE_ANY_DETECTOR: Real = 1e9;
+
+/// The highest detected rate (cps) a reading of a paralyzable counter with
+/// dead time `tau` (s), counted over `dt` (s), can plausibly show: above
+/// it the reading is a fault (a corrupt value, another unit), not data.
+///
+/// The counter's mean never exceeds its peak 1/(eτ) ([`dead_time_peak`]).
+/// The bound leaves room for two things: a dead time up to half the one
+/// configured (twice the peak, c = 2/(eτ)), and the count noise at that
+/// rate, ten standard deviations of a Poisson count over Δt, 10·√(c/Δt).
+/// So the bound is c + 10·√(c/Δt), and at most
+/// [`MAX_RATE_ANY_DETECTOR`] (also the bound when τ = 0). For the
+/// reference detector (τ = 20 µs, Δt = 1 s): 38 706 cps, against a peak of
+/// 18 394 cps.
+///
+/// ```
+/// use radloc_core::physics::{dead_time_peak, max_plausible_rate};
+///
+/// let m = max_plausible_rate(2e-5, 1.0);
+/// assert!((m - 38_706.0).abs() < 1.0);
+/// assert!(m > 2.0 * dead_time_peak(2e-5));
+/// assert_eq!(max_plausible_rate(0.0, 1.0), 1e9);
+/// ```
+pub fn max_plausible_rate(tau: Real, dt: Real) -> Real {
+    if tau <= 0.0 {
+        return MAX_RATE_ANY_DETECTOR;
+    }
+    let c = 2.0 * dead_time_peak(tau);
+    (c + 10.0 * (c / dt).sqrt()).min(MAX_RATE_ANY_DETECTOR)
+}
+
 /// Log of the likelihood kernel (eq. 8): ln N(ν; λ', κλ'/Δt), with λ'
 /// floored at [`RATE_FLOOR`].
 #[inline(always)]
@@ -152,6 +185,25 @@ mod tests {
         // The peak is 1/(eτ) = 18 393.97 cps at λ = 1/τ.
         assert!((dead_time(5e4, 2e-5) - dead_time_peak(2e-5)).abs() < 1e-9);
         assert!((dead_time_peak(2e-5) - 18_393.972).abs() < 1e-3);
+    }
+
+    #[test]
+    fn plausible_rate_by_hand() {
+        // τ = 20 µs, Δt = 1 s: c = 2/(e·2e-5) = 36 787.94, √c = 191.80,
+        // c + 1918.0 = 38 705.98.
+        let c = 2.0 / (std::f64::consts::E * 2e-5);
+        assert!((c - 36_787.944).abs() < 1e-3);
+        let m = max_plausible_rate(2e-5, 1.0);
+        assert!((m - (c + 10.0 * c.sqrt())).abs() < 1e-9);
+        assert!((m - 38_705.98).abs() < 0.01, "{m}");
+        // A shorter period is noisier: Δt = 0.01 s adds 10·√(100 c).
+        let m = max_plausible_rate(2e-5, 0.01);
+        assert!((m - (c + 100.0 * c.sqrt())).abs() < 1e-9);
+        // Above every simulated reading: the peak plus its noise.
+        assert!(max_plausible_rate(2e-5, 1.0) > dead_time_peak(2e-5) + 10.0 * 136.0);
+        // No dead time, or a tiny one: the absolute bound.
+        assert_eq!(max_plausible_rate(0.0, 1.0), MAX_RATE_ANY_DETECTOR);
+        assert_eq!(max_plausible_rate(1e-12, 1.0), MAX_RATE_ANY_DETECTOR);
     }
 
     #[test]

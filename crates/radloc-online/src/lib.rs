@@ -4,11 +4,13 @@
 //! mode"; docs/online.md for robot integrators).
 //!
 //! * [`protocol`]: the request and reply lines.
-//! * [`gate`]: which measurements a session uses (time order, sign, region).
+//! * [`gate`]: which measurements a session uses (the rate's sign and size,
+//!   time order and gaps, the region).
 //! * [`session`]: one live survey: a line in, a reply out, deterministic.
 //! * [`recovery`]: the command back into the region for a robot outside it.
-//! * [`record`]: recording every line, replaying a record to resume, and
-//!   reading a record's measurements for `radloc localize`.
+//! * [`record`]: recording every line and replaying a record to resume.
+//! * [`input`]: the measurements of `radloc localize`, from a CSV or a
+//!   record, screened and counted.
 //! * [`server`]: the stdin/stdout and TCP drivers.
 //! * [`robot`]: a simulated robot that plays the other end over a socket.
 //!
@@ -28,6 +30,7 @@
 //! ```
 
 pub mod gate;
+pub mod input;
 pub mod protocol;
 pub mod record;
 pub mod recovery;
@@ -35,8 +38,8 @@ pub mod robot;
 pub mod server;
 pub mod session;
 
+pub use input::{Input, read_input, read_measurements_any, read_record_measurements};
 pub use protocol::{Reply, Request};
-pub use record::{read_measurements_any, read_record_measurements};
 pub use robot::{Link, SimRobot, StreamLink, TcpLink};
 pub use server::{End, Server, ServerEvent};
 pub use session::Session;

@@ -28,12 +28,11 @@
 //! while the record was being created leaves it empty or with a part of
 //! its header ([`is_unstarted`]): no line had been read yet, and a resume
 //! starts the record afresh.
+//!
+//! [`crate::input`] reads the measurements a record's session used, for
+//! `radloc localize`.
 
-use crate::gate::{Gate, Verdict};
-use crate::protocol::{Request, parse_request};
 use crate::session::{Handled, Session};
-use radloc_core::geometry::Region;
-use radloc_core::measurement::Measurement;
 use radloc_core::scenario::Scenario;
 use radloc_sim::csv_io::CsvError;
 use serde::{Deserialize, Serialize};
@@ -396,35 +395,6 @@ pub fn replay(session: &mut Session, record: &Record) -> Result<ReplayReport, Re
     Ok(report)
 }
 
-/// The measurements a recorded session used, in order: its `in` lines that
-/// are measurements and pass the same [`Gate`] the session applied (with
-/// the scenario's `region`). With the same scenario and seed, `radloc
-/// localize` over them ends with the session's estimate.
-pub fn read_record_measurements(
-    path: &Path,
-    region: &Region,
-) -> Result<Vec<Measurement>, RecordError> {
-    let rec = read_record(path)?;
-    let mut gate = Gate::new();
-    let mut out = Vec::new();
-    for (_, e) in &rec.entries {
-        let Entry::In(text) = e else { continue };
-        if let Ok(Request::Measurement(z)) = parse_request(text)
-            && let Ok(Verdict::Accept) = gate.check(region, &z)
-        {
-            gate.accept(&z);
-            out.push(z);
-        }
-    }
-    if out.is_empty() {
-        return Err(RecordError::File {
-            file: path.display().to_string(),
-            message: "no measurements".into(),
-        });
-    }
-    Ok(out)
-}
-
 /// Whether `path` holds a record rather than a CSV: its first non-blank
 /// character is `{`.
 pub fn is_record(path: &Path) -> Result<bool, RecordError> {
@@ -433,17 +403,4 @@ pub fn is_record(path: &Path) -> Result<bool, RecordError> {
     let mut buf = [0u8; 512];
     let n = f.read(&mut buf).map_err(io_err(path))?;
     Ok(buf[..n].iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{'))
-}
-
-/// Measurements from a CSV (interface.md) or a record, told apart by
-/// content ([`is_record`]): what `radloc localize --measurements` reads.
-pub fn read_measurements_any(
-    path: &Path,
-    region: &Region,
-) -> Result<Vec<Measurement>, RecordError> {
-    if is_record(path)? {
-        read_record_measurements(path, region)
-    } else {
-        Ok(radloc_sim::csv_io::read_measurements(path)?)
-    }
 }

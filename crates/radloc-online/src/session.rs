@@ -6,9 +6,14 @@
 //! A measurement that is used advances the engine one step (filter, visit
 //! count, planner) exactly as one iteration of the simulated active survey
 //! does; the reply carries the planner's command for the next sample period.
-//! Any line that is refused leaves the session as it was.
+//! Any line that is refused leaves the session as it was: a malformed
+//! line, a rate the detector cannot report, a time out of order or
+//! jumping too far ahead ([`gate`](crate::gate)). And no reply ever
+//! carries a NaN or an infinity: a step whose estimate or command is not
+//! finite (which those checks should make impossible) is answered with an
+//! error, and its measurement is not counted as used.
 
-use crate::gate::{Gate, Verdict};
+use crate::gate::{Gate, Limits, Refusal, Verdict};
 use crate::protocol::{CommandReply, ErrorReply, EstimateReply, Reply, Request, parse_request};
 use crate::record::Header;
 use crate::recovery::back_inside;
@@ -21,7 +26,7 @@ use radloc_planner::kinematics::arc_points;
 use radloc_planner::{Command, Mode, Planner};
 use radloc_sim::engine::Engine;
 use radloc_sim::metrics::{IterationScore, LOCALIZATION_RADIUS, score_iteration};
-use radloc_sim::summary::Summary;
+use radloc_sim::summary::{InputSummary, Summary};
 use radloc_sim::survey::{
     IterationRecord, IterationView, PlannerKind, RunSeed, SurveyObserver, SurveyRun, iteration_cap,
 };
@@ -78,6 +83,7 @@ pub struct Session {
     last_estimate: Estimate,
     last_reply: Option<String>,
     violations: usize,
+    input: InputSummary,
     observer: Option<Box<dyn SurveyObserver + Send>>,
     started: Instant,
 }
@@ -92,7 +98,7 @@ impl Session {
         let last_estimate = engine.filter().peek_estimate();
         Self {
             engine,
-            gate: Gate::new(),
+            gate: Gate::new(Limits::of(&scenario.detector)),
             seed,
             header: Header::new(seed, scenario),
             scenario_name: scenario.name.clone(),
@@ -108,6 +114,10 @@ impl Session {
             last_estimate,
             last_reply: None,
             violations: 0,
+            input: InputSummary {
+                format: "online".into(),
+                ..InputSummary::default()
+            },
             observer: None,
             started: Instant::now(),
         }
@@ -191,10 +201,30 @@ impl Session {
         }
     }
 
+    /// What the measurements sent so far became (the `input` of the
+    /// summary).
+    pub fn input(&self) -> &InputSummary {
+        &self.input
+    }
+
     fn measurement(&mut self, z: Measurement) -> Response {
         let region = &self.engine.map().region;
-        match self.gate.check(region, &z) {
-            Err(e) => reject(e.0),
+        let verdict = self.gate.check(region, &z);
+        self.input.rows += 1;
+        let i = &mut self.input;
+        match &verdict {
+            Ok(Verdict::Accept) => {} // counted by step()
+            Ok(Verdict::Repeat) => i.repeated += 1,
+            Ok(Verdict::Outside(_)) => i.skipped_outside_region += 1,
+            Err(r) => match r.kind {
+                Refusal::NegativeRate | Refusal::ImpossibleRate => i.skipped_impossible_rate += 1,
+                Refusal::TimeOutOfRange | Refusal::TimeOrder | Refusal::TimeGap => {
+                    i.skipped_bad_time += 1
+                }
+            },
+        }
+        match verdict {
+            Err(e) => reject(e.message),
             Ok(Verdict::Repeat) => Response {
                 line: self
                     .last_reply
@@ -222,13 +252,24 @@ impl Session {
         let pose = pose_of(&z);
         let o = match self.engine.step(&z, pose) {
             Ok(o) => o,
-            Err(e) => return reject(e.to_string()),
+            Err(e) => {
+                self.input.skipped_other += 1;
+                return reject(e.to_string());
+            }
         };
-        self.gate.accept(&z);
         let d = o
             .decision
             .clone()
             .expect("a session's engine has a planner");
+        if let Err(what) = finite(&o.estimate, d.command) {
+            self.input.skipped_other += 1;
+            return reject(format!(
+                "the filter's output after this measurement is not finite ({what}): measurement \
+                 not used (a fault of radloc, please report it with the session's record)"
+            ));
+        }
+        self.gate.accept(&z);
+        self.input.used += 1;
         let rec = radloc_sim::survey::record_of(&o, &z, pose, d.mode);
         self.trajectory.push(pose);
         let valid: Vec<Point> = o
@@ -349,7 +390,32 @@ impl Session {
         let positions: Vec<(Real, Real)> = self.truth.iter().map(|p| (p.x, p.y)).collect();
         let mut s = Summary::of(&self.survey_run(), &self.scenario_name, &positions);
         s.planner = "online".into();
+        s.input = Some(self.input.clone());
         s
+    }
+}
+
+/// Ok when every number of `e` and `c` that a reply carries is finite,
+/// else the first that is not.
+fn finite(e: &Estimate, c: Command) -> Result<(), String> {
+    let mut named = vec![
+        ("expected_source_count", e.expected_count),
+        ("estimated_background", e.background),
+        ("command.v", c.v),
+        ("command.omega", c.omega),
+    ];
+    for s in &e.sources {
+        named.extend([
+            ("estimated_sources.x", s.x),
+            ("estimated_sources.y", s.y),
+            ("estimated_sources.intensity", s.intensity),
+            ("estimated_sources.var_x", s.var_x),
+            ("estimated_sources.var_y", s.var_y),
+        ]);
+    }
+    match named.into_iter().find(|(_, v)| !v.is_finite()) {
+        Some((name, v)) => Err(format!("{name} = {v}")),
+        None => Ok(()),
     }
 }
 
@@ -362,4 +428,52 @@ fn reject(error: String) -> Response {
 
 fn pose_of(z: &Measurement) -> Pose {
     Pose::new(z.x, z.y, z.heading.unwrap_or(0.0))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_filter::EstimatedSource;
+
+    #[test]
+    fn non_finite_outputs_are_named() {
+        let src = EstimatedSource {
+            x: 1.0,
+            y: 2.0,
+            intensity: 3.0,
+            var_x: 0.1,
+            var_y: 0.1,
+            valid: true,
+        };
+        let e = Estimate {
+            expected_count: 1.0,
+            count: 1,
+            count_fallback: false,
+            background: 500.0,
+            sources: vec![src.clone()],
+        };
+        let c = Command { v: 0.5, omega: 0.0 };
+        assert_eq!(finite(&e, c), Ok(()));
+        let nan = Estimate {
+            expected_count: Real::NAN,
+            ..e.clone()
+        };
+        assert_eq!(finite(&nan, c).unwrap_err(), "expected_source_count = NaN");
+        let inf = Estimate {
+            sources: vec![EstimatedSource {
+                var_y: Real::INFINITY,
+                ..src
+            }],
+            ..e.clone()
+        };
+        assert_eq!(
+            finite(&inf, c).unwrap_err(),
+            "estimated_sources.var_y = inf"
+        );
+        let c = Command {
+            v: 0.5,
+            omega: Real::NEG_INFINITY,
+        };
+        assert_eq!(finite(&e, c).unwrap_err(), "command.omega = -inf");
+    }
 }

@@ -25,16 +25,33 @@ pub enum CsvError {
 
 /// Reads a measurements CSV.
 pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>, CsvError> {
+    Ok(read_measurement_rows(path)?
+        .into_iter()
+        .map(|(_, z)| z)
+        .collect())
+}
+
+/// Parses measurements CSV text; `file` names it in errors.
+pub fn parse_measurements(text: &str, file: &str) -> Result<Vec<Measurement>, CsvError> {
+    Ok(parse_measurement_rows(text, file)?
+        .into_iter()
+        .map(|(_, z)| z)
+        .collect())
+}
+
+/// Reads a measurements CSV, each row with its line number (from 1, the
+/// header's line included).
+pub fn read_measurement_rows(path: &Path) -> Result<Vec<(u64, Measurement)>, CsvError> {
     let file = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {
         file: file.clone(),
         error: source,
     })?;
-    parse_measurements(&text, &file)
+    parse_measurement_rows(&text, &file)
 }
 
-/// Parses measurements CSV text; `file` names it in errors.
-pub fn parse_measurements(text: &str, file: &str) -> Result<Vec<Measurement>, CsvError> {
+/// [`parse_measurements`], each row with its line number.
+pub fn parse_measurement_rows(text: &str, file: &str) -> Result<Vec<(u64, Measurement)>, CsvError> {
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
@@ -59,7 +76,7 @@ pub fn parse_measurements(text: &str, file: &str) -> Result<Vec<Measurement>, Cs
         })?;
     }
     let heading = col("heading");
-    let mut out: Vec<Measurement> = Vec::new();
+    let mut out: Vec<(u64, Measurement)> = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| {
             let line = e.position().map(|p| p.line()).unwrap_or(0);
@@ -96,7 +113,7 @@ pub fn parse_measurements(text: &str, file: &str) -> Result<Vec<Measurement>, Cs
             Some(k) if !rec.get(k).unwrap_or("").is_empty() => Some(num(k, "heading")?),
             _ => None,
         };
-        if let Some(prev) = out.last()
+        if let Some((_, prev)) = out.last()
             && t <= prev.t
         {
             return Err(err(format!(
@@ -104,13 +121,16 @@ pub fn parse_measurements(text: &str, file: &str) -> Result<Vec<Measurement>, Cs
                 prev.t
             )));
         }
-        out.push(Measurement {
-            t,
-            x,
-            y,
-            heading,
-            cps,
-        });
+        out.push((
+            line,
+            Measurement {
+                t,
+                x,
+                y,
+                heading,
+                cps,
+            },
+        ));
     }
     if out.is_empty() {
         return Err(CsvError::File {

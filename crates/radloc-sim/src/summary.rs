@@ -56,6 +56,50 @@ pub struct Summary {
     pub free_cells: usize,
     pub visited_cells: usize,
     pub wall_time_s: Real,
+    /// Where the measurements came from and which were used (`radloc
+    /// localize`, `radloc online`); absent for a simulated survey.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub input: Option<InputSummary>,
+}
+
+/// The measurements a survey was given and what became of them. Every
+/// measurement row (CSV) or measurement line (record, live session) is
+/// counted once: `rows` = `used` + `repeated` + the `skipped_*` counts.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputSummary {
+    /// `csv`, `record` (a record of `radloc online`) or `online`.
+    pub format: String,
+    pub rows: usize,
+    pub used: usize,
+    /// Retransmissions of the last measurement used (answered again).
+    pub repeated: usize,
+    /// Poses outside the free region (outside the boundary, on it, or
+    /// inside an obstacle).
+    pub skipped_outside_region: usize,
+    /// Rates below 0 or above what the detector can report.
+    pub skipped_impossible_rate: usize,
+    /// Times out of range, out of order, or jumping too far ahead.
+    pub skipped_bad_time: usize,
+    /// Anything else the filter refused.
+    pub skipped_other: usize,
+    /// A record's seed, scenario name and whether its scenario digest is
+    /// this scenario's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded_seed: Option<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recorded_scenario: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario_matches: Option<bool>,
+}
+
+impl InputSummary {
+    /// Measurements not used (but repeats, which were used once).
+    pub fn skipped(&self) -> usize {
+        self.skipped_outside_region
+            + self.skipped_impossible_rate
+            + self.skipped_bad_time
+            + self.skipped_other
+    }
 }
 
 impl Summary {
@@ -116,6 +160,7 @@ impl Summary {
                 .filter(|&&c| c >= run.min_samples)
                 .count(),
             wall_time_s: run.wall_time_s,
+            input: None,
         }
     }
 }

@@ -4,6 +4,7 @@ use crate::common::*;
 use crate::tcp::spawn_server;
 use radloc_core::math::Pose;
 use radloc_core::measurement::Measurement;
+use radloc_online::gate::Limits;
 use radloc_online::protocol::{MAX_LINE_BYTES, Reply, measurement_line};
 use radloc_online::recovery::recovery_target;
 use radloc_online::robot::{Link, SimRobot, TcpLink};
@@ -17,6 +18,7 @@ use std::time::Duration;
 struct Saboteur<L: Link> {
     inner: L,
     map: Map,
+    max_rate: f64,
     every: usize,
     n: usize,
     last: Option<(String, String)>,
@@ -74,6 +76,31 @@ impl<L: Link> Saboteur<L> {
             &f(z.t, z.x, z.y, "-3.5".into()),
             "negative count rate",
         );
+        // Readings no detector gives, and clocks that jump: refused, so
+        // they cannot poison the session (every later estimate undefined,
+        // every later time "backwards").
+        self.expect_error(
+            "absurd rate",
+            &f(z.t, z.x, z.y, "1e300".into()),
+            "above what the detector can report",
+        );
+        self.expect_error(
+            "rate above the detector's maximum",
+            &f(z.t, z.x, z.y, format!("{:?}", 1.01 * self.max_rate)),
+            "above what the detector can report",
+        );
+        self.expect_error(
+            "absurd time",
+            &f(1e308, z.x, z.y, "5".into()),
+            "out of range",
+        );
+        if self.last.is_some() {
+            self.expect_error(
+                "time jump",
+                &f(z.t + 2.0 * 86_400.0, z.x, z.y, "5".into()),
+                "time jumps ahead",
+            );
+        }
         self.expect_error(
             "unknown field",
             &format!(
@@ -163,6 +190,7 @@ fn every_kind_of_bad_line_is_answered_and_changes_nothing() {
     let mut link = Saboteur {
         inner: TcpLink::connect(&addr, Duration::from_secs(5)).unwrap(),
         map: Map::from_scenario(&s),
+        max_rate: Limits::of(&s.detector).max_rate,
         every: 7,
         n: 0,
         last: None,
@@ -172,7 +200,7 @@ fn every_kind_of_bad_line_is_answered_and_changes_nothing() {
     robot.run(&mut link).unwrap();
     let (_, session) = server.join().unwrap();
     assert_same_run(&session.survey_run(), &offline(&s, seed));
-    assert_eq!(link.kinds_seen.len(), 15, "{:?}", link.kinds_seen);
+    assert_eq!(link.kinds_seen.len(), 19, "{:?}", link.kinds_seen);
 }
 
 #[test]
@@ -227,4 +255,79 @@ fn line_mode_survives_blank_binary_and_huge_lines() {
     let got = server.into_session();
     assert_eq!(json(&got.records()), json(&clean.records()));
     assert_eq!(got.iterations(), ms.len());
+}
+
+/// The replies to `lines`, fed one by one to a session.
+fn replies(s: &radloc_core::Scenario, seed: u64, lines: &[String]) -> Vec<String> {
+    let mut session = session(s, seed);
+    lines.iter().map(|l| session.handle_line(l).line).collect()
+}
+
+#[test]
+fn one_impossible_reading_or_clock_jump_poisons_nothing() {
+    // The survey's own measurements, with a reading of 1e300 cps, one far
+    // above the detector's maximum, a time of 1e308 and a jump of two days
+    // thrown in: the poison lines get errors, every other line the reply
+    // of the clean session, bit for bit, every number finite.
+    let s = scenario(&[]);
+    let seed = 3;
+    let ms = offline(&s, seed).measurements;
+    let ms = &ms[..30];
+    let max = Limits::of(&s.detector).max_rate;
+    let mut lines = Vec::new();
+    let mut poison = Vec::new();
+    for (k, z) in ms.iter().enumerate() {
+        let bad = |t: f64, cps: f64| measurement_line(&Measurement { t, cps, ..*z });
+        let p = match k {
+            5 => Some(bad(z.t, 1e300)),
+            9 => Some(bad(z.t, 1.5 * max)),
+            13 => Some(bad(1e308, z.cps)),
+            17 => Some(bad(z.t + 2.0 * 86_400.0, z.cps)),
+            _ => None,
+        };
+        if let Some(p) = p {
+            lines.push(p.clone());
+            poison.push(p);
+        }
+        lines.push(measurement_line(z));
+    }
+    let clean: Vec<String> = ms.iter().map(measurement_line).collect();
+    let want = replies(&s, seed, &clean);
+    let got = replies(&s, seed, &lines);
+    let mut good = want.iter();
+    for (line, reply) in lines.iter().zip(&got) {
+        if poison.contains(line) {
+            assert!(
+                matches!(Reply::parse(reply).unwrap(), Reply::Error(_)),
+                "{line} -> {reply}"
+            );
+        } else {
+            assert_eq!(reply, good.next().unwrap(), "{line}");
+            assert!(!reply.contains("null") && !reply.contains("NaN"), "{reply}");
+            match Reply::parse(reply).unwrap() {
+                Reply::Command(c) => {
+                    assert!(c.expected_source_count.is_finite());
+                    assert!(c.estimated_background.is_finite());
+                }
+                r => panic!("{r:?}"),
+            }
+        }
+    }
+    assert!(good.next().is_none());
+    // The summary counts them.
+    let mut session = session(&s, seed);
+    for l in &lines {
+        session.handle_line(l);
+    }
+    let i = session.input();
+    assert_eq!(
+        (
+            i.rows,
+            i.used,
+            i.skipped_impossible_rate,
+            i.skipped_bad_time
+        ),
+        (34, 30, 2, 2)
+    );
+    assert_eq!(session.summary().input.as_ref(), Some(i));
 }

@@ -1,8 +1,9 @@
 //! Recording, resuming after a crash, and reading a record offline.
 
 use crate::common::*;
+use radloc_online::input::{read_measurements_any, read_record_measurements};
 use radloc_online::protocol::Reply;
-use radloc_online::record::{Entry, read_measurements_any, read_record, read_record_measurements};
+use radloc_online::record::{Entry, read_record};
 use radloc_online::robot::{Link, SimRobot};
 use radloc_online::server::Server;
 use radloc_sim::survey::{NoObserver, PlannerKind, RunSeed, replay};
@@ -166,12 +167,9 @@ fn localize_reads_a_record_and_finds_the_same_estimate() {
         link.exchange(&last).unwrap();
     }
     let online = server.session().survey_run();
-    let ms = read_record_measurements(&path, &s.region).unwrap();
+    let ms = read_record_measurements(&path, &s).unwrap();
     assert_eq!(json(&ms), json(&online.measurements));
-    assert_eq!(
-        json(&read_measurements_any(&path, &s.region).unwrap()),
-        json(&ms)
-    );
+    assert_eq!(json(&read_measurements_any(&path, &s).unwrap()), json(&ms));
     let off = replay(
         &s,
         &ms,
@@ -187,7 +185,7 @@ fn localize_reads_a_record_and_finds_the_same_estimate() {
     // A CSV still reads as a CSV.
     let csv = dir.join("m.csv");
     radloc_sim::csv_io::write_measurements(&csv, &ms).unwrap();
-    assert_eq!(read_measurements_any(&csv, &s.region).unwrap(), ms);
+    assert_eq!(read_measurements_any(&csv, &s).unwrap(), ms);
     // The estimate query's reply matches the last command's estimate.
     let r = server.on_line(br#"{"type":"estimate"}"#).unwrap().unwrap();
     match Reply::parse(&r.line).unwrap() {
