@@ -189,13 +189,13 @@ mod tests {
 
     #[test]
     fn plausible_rate_by_hand() {
-        // τ = 20 µs, Δt = 1 s: c = 2/(e·2e-5) = 36 787.94, √c = 191.80,
-        // c + 1918.0 = 38 705.98.
+        // τ = 20 µs, Δt = 1 s: c = 2/(e·2e-5) = 36 787.944, √c = 191.797,
+        // c + 1917.97 = 38 705.96.
         let c = 2.0 / (std::f64::consts::E * 2e-5);
         assert!((c - 36_787.944).abs() < 1e-3);
         let m = max_plausible_rate(2e-5, 1.0);
         assert!((m - (c + 10.0 * c.sqrt())).abs() < 1e-9);
-        assert!((m - 38_705.98).abs() < 0.01, "{m}");
+        assert!((m - 38_705.96).abs() < 0.01, "{m}");
         // A shorter period is noisier: Δt = 0.01 s adds 10·√(100 c).
         let m = max_plausible_rate(2e-5, 0.01);
         assert!((m - (c + 100.0 * c.sqrt())).abs() < 1e-9);

@@ -450,7 +450,7 @@ mod tests {
             count: 1,
             count_fallback: false,
             background: 500.0,
-            sources: vec![src.clone()],
+            sources: vec![src],
         };
         let c = Command { v: 0.5, omega: 0.0 };
         assert_eq!(finite(&e, c), Ok(()));
