@@ -551,6 +551,14 @@ fn comparable(log: &[(String, String)]) -> Vec<(String, Value)> {
         .map(|(q, r)| {
             let mut v: Value = serde_json::from_str(r).unwrap();
             without_times(&mut v);
+            // The robot of a killed session resends the lines whose replies
+            // it lost: the summary's account of the lines also counts those
+            // retransmissions.
+            if let Some(i) = v.get_mut("input") {
+                let repeated = i["repeated"].as_u64().unwrap();
+                i["rows"] = (i["rows"].as_u64().unwrap() - repeated).into();
+                i["repeated"] = 0.into();
+            }
             (q.clone(), v)
         })
         .collect()
