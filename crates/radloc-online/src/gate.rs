@@ -27,6 +27,7 @@ use crate::protocol::ProtocolError;
 use radloc_core::geometry::Region;
 use radloc_core::math::Real;
 use radloc_core::measurement::Measurement;
+use radloc_core::num::Compact;
 use radloc_core::physics::max_plausible_rate;
 use radloc_core::scenario::DetectorParams;
 
@@ -108,16 +109,6 @@ impl From<Refused> for ProtocolError {
     }
 }
 
-/// A number for a message: plain when it reads well, else in scientific
-/// notation (1e300, not 301 digits).
-pub(crate) fn num(v: Real) -> String {
-    if v == 0.0 || (1e-4..1e9).contains(&v.abs()) {
-        format!("{v}")
-    } else {
-        format!("{v:e}")
-    }
-}
-
 /// The session's side of the checks: the limits and the last measurement
 /// used.
 #[derive(Debug, Clone)]
@@ -153,7 +144,7 @@ impl Gate {
                 Refusal::NegativeRate,
                 format!(
                     "negative count rate: cps = {} (a rate is never below 0)",
-                    num(z.cps)
+                    Compact(z.cps)
                 ),
             );
         }
@@ -163,7 +154,7 @@ impl Gate {
                 format!(
                     "count rate cps = {} is above what the detector can report ({:.0} cps: twice \
                      its dead-time peak 1/(e·dead_time) plus noise): a faulty reading, not used",
-                    num(z.cps),
+                    Compact(z.cps),
                     self.limits.max_rate
                 ),
             );
@@ -173,8 +164,8 @@ impl Gate {
                 Refusal::TimeOutOfRange,
                 format!(
                     "t = {} s is out of range (|t| at most {} s): send seconds",
-                    num(z.t),
-                    num(MAX_TIME)
+                    Compact(z.t),
+                    Compact(MAX_TIME)
                 ),
             );
         }
@@ -184,8 +175,8 @@ impl Gate {
                     Refusal::TimeOrder,
                     format!(
                         "time goes backwards: t = {} is before the last measurement's t = {}",
-                        num(z.t),
-                        num(last.t)
+                        Compact(z.t),
+                        Compact(last.t)
                     ),
                 );
             }
@@ -198,7 +189,7 @@ impl Gate {
                     format!(
                         "t = {} is the time of the last measurement, with different values \
                          (times must increase; an identical line is answered again)",
-                        num(z.t)
+                        Compact(z.t)
                     ),
                 );
             }
@@ -208,10 +199,10 @@ impl Gate {
                     format!(
                         "time jumps ahead: t = {} is {} s after the last measurement's t = {} \
                          (at most {} s): a clock fault, not used; after a longer pause start a new session",
-                        num(z.t),
-                        num(z.t - last.t),
-                        num(last.t),
-                        num(self.limits.max_gap)
+                        Compact(z.t),
+                        Compact(z.t - last.t),
+                        Compact(last.t),
+                        Compact(self.limits.max_gap)
                     ),
                 );
             }
@@ -224,8 +215,8 @@ impl Gate {
             };
             return Ok(Verdict::Outside(format!(
                 "pose ({}, {}) is {what}: measurement not used; the command leads back inside",
-                num(z.x),
-                num(z.y)
+                Compact(z.x),
+                Compact(z.y)
             )));
         }
         Ok(Verdict::Accept)

@@ -17,10 +17,11 @@
 //! became of it (the `input` of `summary.json`) and carries one warning
 //! line per kind of skip, naming the first line concerned.
 
-use crate::gate::{Gate, Limits, Refusal, Verdict, num};
+use crate::gate::{Gate, Limits, Refusal, Verdict};
 use crate::protocol::{Request, parse_request};
 use crate::record::{Entry, RecordError, is_record, read_record, scenario_digest};
 use radloc_core::measurement::Measurement;
+use radloc_core::num::Compact;
 use radloc_core::scenario::Scenario;
 use radloc_sim::csv_io::read_measurement_rows;
 use radloc_sim::summary::InputSummary;
@@ -166,13 +167,15 @@ pub fn read_record_input(
             Ok(Verdict::Outside(_)) => {
                 s.skipped_outside_region += 1;
                 keep_first(&mut firsts.outside, *line, || {
-                    format!("({}, {})", num(z.x), num(z.y))
+                    format!("({}, {})", Compact(z.x), Compact(z.y))
                 });
             }
             Err(r) => match r.kind {
                 Refusal::NegativeRate | Refusal::ImpossibleRate => {
                     s.skipped_impossible_rate += 1;
-                    keep_first(&mut firsts.rate, *line, || format!("cps = {}", num(z.cps)));
+                    keep_first(&mut firsts.rate, *line, || {
+                        format!("cps = {}", Compact(z.cps))
+                    });
                 }
                 Refusal::TimeOutOfRange | Refusal::TimeOrder | Refusal::TimeGap => {
                     s.skipped_bad_time += 1;
@@ -211,11 +214,13 @@ pub fn read_csv_input(path: &Path, scenario: &Scenario) -> Result<Input, RecordE
         let line = line as usize;
         if z.cps > limits.max_rate {
             s.skipped_impossible_rate += 1;
-            keep_first(&mut firsts.rate, line, || format!("cps = {}", num(z.cps)));
+            keep_first(&mut firsts.rate, line, || {
+                format!("cps = {}", Compact(z.cps))
+            });
         } else if !region.is_free(z.position()) {
             s.skipped_outside_region += 1;
             keep_first(&mut firsts.outside, line, || {
-                format!("({}, {})", num(z.x), num(z.y))
+                format!("({}, {})", Compact(z.x), Compact(z.y))
             });
         } else {
             out.push(z);
