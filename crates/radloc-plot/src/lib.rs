@@ -43,7 +43,6 @@
 //! ```
 
 mod axes;
-mod base64;
 mod chart;
 mod colorbar;
 mod colormap;
@@ -58,7 +57,6 @@ mod render;
 mod site;
 mod snapshot;
 
-pub use base64::base64_encode;
 pub use colorbar::{LogTick, log_ticks};
 pub use colormap::{OKABE_ITO, blues, series_colour, viridis};
 pub use error::PlotError;

@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::PlotError;
-use crate::base64::base64_encode;
+use base64::Engine as _;
+use base64::engine::general_purpose::STANDARD as BASE64;
 
 /// The bytes of a figure, inlined into the page.
 #[derive(Debug, Clone, PartialEq)]
@@ -18,9 +19,9 @@ pub enum FigureImage {
 impl FigureImage {
     fn data_uri(&self) -> String {
         match self {
-            Self::Png(b) => format!("data:image/png;base64,{}", base64_encode(b)),
-            Self::Gif(b) => format!("data:image/gif;base64,{}", base64_encode(b)),
-            Self::Svg(s) => format!("data:image/svg+xml;base64,{}", base64_encode(s.as_bytes())),
+            Self::Png(b) => format!("data:image/png;base64,{}", BASE64.encode(b)),
+            Self::Gif(b) => format!("data:image/gif;base64,{}", BASE64.encode(b)),
+            Self::Svg(s) => format!("data:image/svg+xml;base64,{}", BASE64.encode(s)),
         }
     }
 }
@@ -258,5 +259,32 @@ mod tests {
             image: FigureImage::Png(vec![1, 2, 3]),
         });
         assert!(r.to_html().contains("src=\"data:image/png;base64,AQID\""));
+    }
+
+    #[test]
+    fn data_uris_are_standard_padded_base64() {
+        // RFC 4648 test vectors, and bytes that use the last two symbols.
+        for (plain, enc) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(
+                FigureImage::Svg(plain.into()).data_uri(),
+                format!("data:image/svg+xml;base64,{enc}")
+            );
+        }
+        assert_eq!(
+            FigureImage::Gif(vec![0xff, 0xfe, 0xfd, 0xfb]).data_uri(),
+            "data:image/gif;base64,//79+w=="
+        );
+        let bytes: Vec<u8> = (0..=255u8).cycle().take(1000).collect();
+        let uri = FigureImage::Png(bytes.clone()).data_uri();
+        let b64 = uri.strip_prefix("data:image/png;base64,").unwrap();
+        assert_eq!(BASE64.decode(b64).unwrap(), bytes);
     }
 }
