@@ -13,9 +13,17 @@ pub struct Args {
     /// Print JSON instead of the description.
     #[arg(long)]
     pub json: bool,
+    /// Print every scenario key with its default and meaning (a commented
+    /// TOML file to start a scenario from).
+    #[arg(long, conflicts_with_all = ["json", "scenario", "set"])]
+    pub defaults: bool,
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
+    if a.defaults {
+        out!("{}", radloc_core::scenario::defaults::defaults_toml());
+        return Ok(ExitCode::SUCCESS);
+    }
     let s = a.scenario.load()?;
     let cells = s.cells();
     let obstacle_areas = s.region.obstacle_areas();

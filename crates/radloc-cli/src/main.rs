@@ -18,6 +18,7 @@ macro_rules! out {
     }};
 }
 
+mod cmd_docs;
 mod cmd_localize;
 mod cmd_online;
 mod cmd_scenario;
@@ -28,14 +29,40 @@ mod common;
 mod figures;
 mod output;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, Parser, Subcommand};
 use std::process::ExitCode;
+
+/// "AVX2" when the filter's kernels were compiled for AVX2 (the default
+/// x86-64 build), else "without AVX2".
+#[cfg(target_feature = "avx2")]
+macro_rules! simd_build {
+    () => {
+        "AVX2"
+    };
+}
+#[cfg(not(target_feature = "avx2"))]
+macro_rules! simd_build {
+    () => {
+        "without AVX2"
+    };
+}
+
+/// `radloc --version`: the version, the commit it was built from (from
+/// build.rs; "unknown" without git) and the SIMD build.
+const VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    " (commit ",
+    env!("RADLOC_COMMIT"),
+    ", ",
+    simd_build!(),
+    ")"
+);
 
 /// Find radioactive sources with a robot: a regularized particle filter
 /// and an information-driven planner (Lazna & Zalud), with the systematic
 /// survey, a simulator, Monte Carlo studies and a live mode.
 #[derive(Parser)]
-#[command(name = "radloc", version, about, long_about = None, propagate_version = true)]
+#[command(name = "radloc", version = VERSION, about, long_about = None, propagate_version = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -55,6 +82,10 @@ enum Command {
     Online(cmd_online::Args),
     /// Play a simulated robot against `radloc online --listen` (the whole loop over TCP).
     SimRobot(cmd_sim_robot::Args),
+    /// Print the shell completion script for bash, zsh, fish, elvish or powershell.
+    Completions(cmd_docs::CompletionsArgs),
+    /// Print the manual page (roff), or write one page per command with --out DIR.
+    Man(cmd_docs::ManArgs),
 }
 
 /// A command-line error as one line, like every other error: clap's first
@@ -109,6 +140,8 @@ fn main() -> ExitCode {
         Command::Scenario(a) => cmd_scenario::run(a),
         Command::Online(a) => cmd_online::run(a),
         Command::SimRobot(a) => cmd_sim_robot::run(a),
+        Command::Completions(a) => cmd_docs::completions(a, Cli::command()),
+        Command::Man(a) => cmd_docs::man(a, Cli::command()),
     };
     match result {
         Ok(code) => code,

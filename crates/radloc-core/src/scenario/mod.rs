@@ -4,6 +4,7 @@
 //!
 //! The reference site of the paper is built in: [`Scenario::reference_site`].
 
+pub mod defaults;
 mod geojson_region;
 pub mod raw;
 
