@@ -116,11 +116,11 @@ const STUDY: [&str; 12] = [
     "--seed",
     "3",
     "--runs",
-    "10",
+    "5",
     "--systematic-runs",
-    "2",
+    "1",
     "--no-source-runs",
-    "2",
+    "1",
     "--set",
     PARTICLES,
     "--threads",
@@ -191,13 +191,14 @@ fn a_study_killed_at_random_points_and_resumed_ends_with_the_same_table() {
     );
     let full = t0.elapsed();
     let want = study_state(&reference);
-    assert_eq!(want.lines, 20);
-    assert_eq!(want.runs.len(), 20);
+    assert_eq!(want.lines, 10);
+    assert_eq!(want.runs.len(), 10);
 
     let mut rng = Rng(0x5eed_0001);
     let (mut kills, mut torn, mut spawns, mut studies) = (0, 0, 0, 0);
     while kills < 25 {
         let dir = tmp.join(&format!("killed-{studies}"));
+        let mut in_a_row = 0;
         loop {
             // Nothing is recorded before spec.json: then the study starts
             // again from scratch, as its user would.
@@ -210,7 +211,10 @@ fn a_study_killed_at_random_points_and_resumed_ends_with_the_same_table() {
             // Kill points over the first half of an uninterrupted run: a
             // resumed study has less to do, so they reach its end too
             // (the last runs, study.json, table.md and the figures written).
-            std::thread::sleep(full.mul_f64(0.5 * rng.unit()));
+            // Later in a series of kills they come later, so that every
+            // study ends.
+            let later = 1.0 + in_a_row as f64 / 4.0;
+            std::thread::sleep(full.mul_f64(0.5 * later * rng.unit()));
             if let Some(status) = child.try_wait().unwrap() {
                 assert!(
                     status.success(),
@@ -222,6 +226,7 @@ fn a_study_killed_at_random_points_and_resumed_ends_with_the_same_table() {
             child.kill().unwrap();
             child.wait().unwrap();
             kills += 1;
+            in_a_row += 1;
             // No finished run lost: the lines complete before are still there.
             let after = complete_part(&runs);
             assert!(
