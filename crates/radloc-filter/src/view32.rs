@@ -19,6 +19,16 @@
 //! cancellation; the entropy's log weights are summed in f64 and only
 //! their differences from the maximum are rounded to f32.
 //!
+//! Coordinates are relative to the centre of the region's bounding box
+//! ([`View32::origin`]): the offset is subtracted in f64 from every particle
+//! position when the view is loaded and from every query point, and only
+//! the difference is rounded to f32. Raw projected coordinates would not
+//! do: at a UTM northing of 5 500 000 m an f32 resolves half a metre, at an
+//! easting of 500 000 m three centimetres. Relative to the centre a 100 m
+//! site is resolved to a few micrometres wherever it lies, and the errors
+//! above hold for a site placed at (500 000, 5 500 000) as at the origin
+//! (tested).
+//!
 //! Without AVX2 `wide` runs the same arithmetic on narrower registers; the
 //! results are reproducible for a given build.
 
@@ -74,6 +84,8 @@ pub struct View32 {
     /// The entropy's log weights after the hypothetical reading (f64).
     d: Vec<Real>,
     buf: Vec<f32x8>,
+    /// Subtracted from every position before it is rounded to f32.
+    origin: Point,
     height: Real,
     tau: Real,
     /// The log kernel's constant and 1/(2κ/Δt) (eq. 8).
@@ -81,21 +93,21 @@ pub struct View32 {
     inv2k: Real,
 }
 
-/// `src` (f64) into `dst` (f32, eight per element); lanes past `src` get
-/// `fill`.
-fn pack(src: &[Real], dst: &mut [f32x8], fill: f32) {
+/// `src` (f64) minus `off` into `dst` (f32, eight per element); lanes past
+/// `src` get `fill`.
+fn pack(src: &[Real], off: Real, dst: &mut [f32x8], fill: f32) {
     let mut it = src.chunks_exact(LANES);
     let mut d = dst.iter_mut();
     for (s, o) in (&mut it).zip(&mut d) {
         *o = f32x8::from([
-            s[0] as f32,
-            s[1] as f32,
-            s[2] as f32,
-            s[3] as f32,
-            s[4] as f32,
-            s[5] as f32,
-            s[6] as f32,
-            s[7] as f32,
+            (s[0] - off) as f32,
+            (s[1] - off) as f32,
+            (s[2] - off) as f32,
+            (s[3] - off) as f32,
+            (s[4] - off) as f32,
+            (s[5] - off) as f32,
+            (s[6] - off) as f32,
+            (s[7] - off) as f32,
         ]);
     }
     let rest = it.remainder();
@@ -104,7 +116,7 @@ fn pack(src: &[Real], dst: &mut [f32x8], fill: f32) {
     {
         let mut a = [fill; LANES];
         for (ai, &si) in a.iter_mut().zip(rest) {
-            *ai = si as f32;
+            *ai = (si - off) as f32;
         }
         *o = f32x8::from(a);
     }
@@ -118,11 +130,20 @@ impl View32 {
         v
     }
 
+    /// The point subtracted from every position before it is rounded to
+    /// f32: the centre of the region's bounding box (module docs).
+    pub fn origin(&self) -> Point {
+        self.origin
+    }
+
     /// Copies the filter's current particles and weights; call it again
     /// after the filter has stepped.
     pub fn load(&mut self, pf: &ParticleFilter) {
         let ps = pf.particles();
         let cfg = pf.config();
+        let (lo, hi) = cfg.region.bbox();
+        self.origin = Point::new(0.5 * (lo.x + hi.x), 0.5 * (lo.y + hi.y));
+        let o = self.origin;
         let n = ps.len();
         let nc = n.div_ceil(LANES);
         let slots = ps.max_count();
@@ -146,24 +167,27 @@ impl View32 {
         self.lw.extend_from_slice(pf.log_weights());
         self.lw.resize(nc * LANES, Real::NEG_INFINITY);
         self.d.resize(nc * LANES, 0.0);
-        pack(&ps.bg, &mut self.bg, 0.0);
-        pack(pf.weights(), &mut self.w, 0.0);
+        pack(&ps.bg, 0.0, &mut self.bg, 0.0);
+        pack(pf.weights(), 0.0, &mut self.w, 0.0);
         for j in 0..slots {
             let m = ps.slot_len(j);
             let src = j * n..j * n + m;
             let dst = j * nc..j * nc + m.div_ceil(LANES);
-            pack(&ps.sx[src.clone()], &mut self.x[dst.clone()], 0.0);
-            pack(&ps.sy[src.clone()], &mut self.y[dst.clone()], 0.0);
+            pack(&ps.sx[src.clone()], o.x, &mut self.x[dst.clone()], 0.0);
+            pack(&ps.sy[src.clone()], o.y, &mut self.y[dst.clone()], 0.0);
             // Particles past m in the last chunk have no source j: their
             // lanes get intensity 0 (as unused slots hold).
-            pack(&ps.sl[src], &mut self.l[dst], 0.0);
+            pack(&ps.sl[src], 0.0, &mut self.l[dst], 0.0);
         }
     }
 
     /// Expected detected rate λ' of every particle at `p` into `buf`.
     fn detected_rates(&mut self, p: Point) {
         let nc = self.chunks;
-        let (px, py) = (f32x8::splat(p.x as f32), f32x8::splat(p.y as f32));
+        let (px, py) = (
+            f32x8::splat((p.x - self.origin.x) as f32),
+            f32x8::splat((p.y - self.origin.y) as f32),
+        );
         let h2 = f32x8::splat((self.height * self.height) as f32);
         let two = f32x8::splat(2.0);
         self.buf.copy_from_slice(&self.bg);
@@ -289,11 +313,51 @@ mod tests {
     use super::*;
     use crate::FilterConfig;
     use radloc_core::measurement::Measurement;
+    use radloc_core::physics::Source;
     use radloc_core::rng::{Stream, stream_rng};
     use radloc_core::scenario::Scenario;
 
-    fn filter(n: usize, readings: &[(Real, Real, Real)]) -> ParticleFilter {
-        let s = Scenario::load(None, &[format!("filter.particles={n}")]).unwrap();
+    /// A site placed where projected coordinates put it: UTM-like
+    /// easting and northing of the reference site's frame origin.
+    const FAR: Point = Point::new(500_000.0, 5_500_000.0);
+
+    /// `--set` options that move the reference site (region and sources)
+    /// by `d`.
+    fn moved_by(d: Point) -> Vec<String> {
+        let s = Scenario::reference_site();
+        let pt = |p: &Point| format!("[{:?}, {:?}]", p.x + d.x, p.y + d.y);
+        let ring = |r: &[Point]| format!("[{}]", r.iter().map(pt).collect::<Vec<_>>().join(", "));
+        let obstacles: Vec<String> = s.region.obstacles().iter().map(|o| ring(o)).collect();
+        let sources: Vec<String> = s
+            .sources
+            .iter()
+            .map(|t| {
+                format!(
+                    "{{label = {:?}, position = {}, intensity = {:?}}}",
+                    t.label,
+                    pt(&t.position),
+                    t.intensity
+                )
+            })
+            .collect();
+        vec![
+            format!("region.boundary={}", ring(s.region.boundary())),
+            format!("region.obstacles=[{}]", obstacles.join(", ")),
+            format!("sources=[{}]", sources.join(", ")),
+        ]
+    }
+
+    /// The reference site moved by `d`, with `n` particles.
+    fn site_at(n: usize, d: Point) -> Scenario {
+        let mut set = vec![format!("filter.particles={n}")];
+        if d != Point::new(0.0, 0.0) {
+            set.extend(moved_by(d));
+        }
+        Scenario::load(None, &set).unwrap()
+    }
+
+    fn filter_at(n: usize, readings: &[(Real, Real, Real)], d: Point) -> ParticleFilter {
+        let s = site_at(n, d);
         let mut pf = ParticleFilter::new(
             FilterConfig::from_scenario(&s),
             stream_rng(7, 0, Stream::Filter),
@@ -301,8 +365,8 @@ mod tests {
         for (k, &(x, y, cps)) in readings.iter().enumerate() {
             pf.step(&Measurement {
                 t: k as Real,
-                x,
-                y,
+                x: x + d.x,
+                y: y + d.y,
                 heading: None,
                 cps,
             })
@@ -311,9 +375,13 @@ mod tests {
         pf
     }
 
-    /// Readings near a strong source at (12.5, 6.5): unequal weights,
-    /// resampled and sorted by count.
-    fn converged(n: usize) -> ParticleFilter {
+    fn filter(n: usize, readings: &[(Real, Real, Real)]) -> ParticleFilter {
+        filter_at(n, readings, Point::new(0.0, 0.0))
+    }
+
+    /// Readings near a strong source at (12.5, 6.5) (+ `d`): unequal
+    /// weights, resampled and sorted by count.
+    fn converged_at(n: usize, d: Point) -> ParticleFilter {
         let rd: Vec<(Real, Real, Real)> = (0..40)
             .map(|k| {
                 let x = 8.0 + 0.2 * k as Real;
@@ -321,13 +389,21 @@ mod tests {
                 (x, 6.0, 500.0 + 19000.0 / d2)
             })
             .collect();
-        filter(n, &rd)
+        filter_at(n, &rd, d)
+    }
+
+    fn converged(n: usize) -> ParticleFilter {
+        converged_at(n, Point::new(0.0, 0.0))
+    }
+
+    fn grid_at(d: Point) -> Vec<Point> {
+        (0..29)
+            .map(|k| Point::new(1.5 + 0.75 * k as Real + d.x, 1.0 + 0.5 * k as Real + d.y))
+            .collect()
     }
 
     fn grid() -> Vec<Point> {
-        (0..29)
-            .map(|k| Point::new(1.5 + 0.75 * k as Real, 1.0 + 0.5 * k as Real))
-            .collect()
+        grid_at(Point::new(0.0, 0.0))
     }
 
     fn spreads_agree(pf: &ParticleFilter, points: &[Point]) {
@@ -383,13 +459,81 @@ mod tests {
     }
 
     #[test]
+    fn spreads_agree_with_f64_far_from_the_origin() {
+        // The same tolerances with projected coordinates in the millions
+        // of metres (raw f32 coordinates would resolve 0.5 m there).
+        let pf = converged_at(2001, FAR);
+        let view = View32::of(&pf);
+        let o = view.origin();
+        assert!(
+            (o.x - FAR.x - 11.7).abs() < 1e-6 && (o.y - FAR.y - 8.2).abs() < 1e-6,
+            "{o:?}"
+        );
+        spreads_agree(&filter_at(1003, &[], FAR), &grid_at(FAR));
+        spreads_agree(&pf, &grid_at(FAR));
+    }
+
+    /// `pf`'s particles moved by `d` into a filter on the site moved by
+    /// `d`, and the same particles unmoved (both with equal weights).
+    fn here_and_far(pf: &ParticleFilter, d: Point) -> (ParticleFilter, ParticleFilter) {
+        let n = pf.particles().len();
+        let ps = pf.particles();
+        let mut far = ps.clone();
+        for i in 0..n {
+            let moved: Vec<Source> = ps
+                .sources(i)
+                .into_iter()
+                .map(|s| Source {
+                    x: s.x + d.x,
+                    y: s.y + d.y,
+                    ..s
+                })
+                .collect();
+            far.set_particle(i, ps.background(i), &moved);
+        }
+        let cfg = |d| FilterConfig::from_scenario(&site_at(n, d));
+        let rng = || stream_rng(7, 0, Stream::Filter);
+        (
+            ParticleFilter::from_particles(cfg(Point::new(0.0, 0.0)), ps.clone(), rng()),
+            ParticleFilter::from_particles(cfg(d), far, rng()),
+        )
+    }
+
+    #[test]
+    fn the_far_site_gives_the_kernels_of_the_site_at_the_origin() {
+        // The same particles, 5.5e6 m away: the positions differ from the
+        // ones here by their f64 rounding there (5e-10 m), and the kernels
+        // by far less than their tolerances against f64.
+        let (here, far) = here_and_far(&converged(2001), FAR);
+        let (mut a, mut b) = (View32::of(&here), View32::of(&far));
+        for (p, q) in grid().into_iter().zip(grid_at(FAR)) {
+            let ((m1, s1), (m2, s2)) = (a.spread_at(p), b.spread_at(q));
+            assert!((m1 - m2).abs() <= 1e-6 * m1, "mean {m1} vs {m2} at {p:?}");
+            assert!((s1 - s2).abs() <= 1e-5 * s1, "sd {s1} vs {s2} at {p:?}");
+            for nu in [480.0, 2500.0, 2e4] {
+                let (h1, h2) = (a.entropy_after(p, nu), b.entropy_after(q, nu));
+                assert!((h1 - h2).abs() < 1e-6, "H {h1} vs {h2} at {p:?}, ν {nu}");
+            }
+        }
+    }
+
+    #[test]
     fn entropies_agree_with_f64() {
+        entropies_agree(Point::new(0.0, 0.0));
+    }
+
+    #[test]
+    fn entropies_agree_with_f64_far_from_the_origin() {
+        entropies_agree(FAR);
+    }
+
+    fn entropies_agree(d: Point) {
         let mut view = View32::default();
         let mut rates = vec![0.0; 2001];
         let mut log_w = vec![0.0; 2001];
-        for pf in [filter(2001, &[]), converged(2001)] {
+        for pf in [filter_at(2001, &[], d), converged_at(2001, d)] {
             view.load(&pf);
-            for (k, &p) in grid().iter().enumerate() {
+            for (k, &p) in grid_at(d).iter().enumerate() {
                 for nu in [0.0, 480.0, 2500.0 + 300.0 * k as Real, 4e5] {
                     let h = view.entropy_after(p, nu);
                     let h64 = pf.entropy_after(p, nu, &mut rates, &mut log_w);
