@@ -49,18 +49,21 @@ fn progress_bar(len: usize) -> ProgressBar {
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
+    a.figures.check(a.run.out.is_some())?;
     let scenario = a.scenario.load()?;
     let input = radloc_online::read_input(&a.measurements, &scenario, Some(a.run.seed))?;
     for w in &input.warnings {
         eprintln!("radloc localize: warning: {w}");
     }
     let ms = &input.measurements;
-    let out = a.run.out_dir()?;
+    let mut obs = a.figures.observer(&scenario, a.run.out.is_some(), false)?;
+    let mut inputs = a.scenario.inputs();
+    inputs.push(&a.measurements);
+    let out = a.run.out_dir("localize", &inputs)?;
     let seed = RunSeed {
         seed: a.run.seed,
         run: 0,
     };
-    let mut obs = a.figures.observer(&scenario, out.is_some(), false)?;
     let inner: &mut dyn SurveyObserver = match obs.as_mut() {
         Some(o) => o,
         None => &mut NoObserver,

@@ -66,7 +66,10 @@ pub fn run(a: Args) -> Result<ExitCode> {
         bail!("--fsync needs --record FILE or --resume FILE");
     }
     let scenario = a.scenario.load()?;
-    let out = a.run.out_dir()?;
+    let mut inputs = a.scenario.inputs();
+    inputs.extend(a.record.as_deref());
+    inputs.extend(a.resume.as_deref());
+    let out = a.run.out_dir("online", &inputs)?;
     let session = Session::new(
         &scenario,
         a.run.seed,

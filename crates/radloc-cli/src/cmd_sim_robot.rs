@@ -5,7 +5,7 @@
 
 use crate::cmd_online::listen_addr;
 use crate::common::{RunArgs, ScenarioArgs};
-use crate::output::print_summary;
+use crate::output::{print_summary, write_measurements_csv, write_summary};
 use anyhow::{Context, Result, bail};
 use radloc_core::num::Compact;
 use radloc_online::robot::{SimRobot, TcpLink};
@@ -60,7 +60,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             Compact(a.retry)
         );
     }
-    let out = a.run.out_dir()?;
+    let out = a.run.out_dir("sim-robot", &a.scenario.inputs())?;
     let addr = listen_addr("--connect", &a.connect)?.to_string();
     let opts = ActiveOptions {
         seed: RunSeed {
@@ -92,19 +92,15 @@ pub fn run(a: Args) -> Result<ExitCode> {
         );
     }
     if let Some(dir) = &out {
-        let p = dir.join("summary.json");
-        std::fs::write(&p, serde_json::to_string_pretty(&summary)? + "\n")
-            .with_context(|| format!("cannot write {}", p.display()))?;
-        let p = dir.join("measurements.csv");
-        radloc_sim::csv_io::write_measurements(&p, robot.measurements())
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        write_summary(dir, &summary)?;
+        write_measurements_csv(dir, robot.measurements())?;
     }
     if a.run.json {
         outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         print_summary(&summary)?;
         if let Some(dir) = &out {
-            outln!("files      {}", dir.display());
+            outln!("files      {}", dir.dir().display());
         }
     }
     Ok(ExitCode::SUCCESS)

@@ -30,20 +30,29 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<ExitCode> {
+    a.figures.check(a.run.out.is_some())?;
     let scenario = a.scenario.load()?;
     let kind = PlannerKind::parse(&a.planner).expect("clap checked the value");
     if let Some(k) = a.start {
+        if kind != PlannerKind::Active {
+            bail!(
+                "--start {k}: only the active survey starts at a chosen vertex; the {} survey follows its fixed path from its own start",
+                kind.as_str()
+            );
+        }
         let n = scenario.region.boundary().len();
         if k >= n {
             bail!("--start {k}: the boundary has {n} vertices (0..{})", n - 1);
         }
     }
-    let out = a.run.out_dir()?;
+    let mut obs = a
+        .figures
+        .observer(&scenario, a.run.out.is_some(), a.no_sources)?;
+    let out = a.run.out_dir("survey", &a.scenario.inputs())?;
     let seed = RunSeed {
         seed: a.run.seed,
         run: 0,
     };
-    let mut obs = a.figures.observer(&scenario, out.is_some(), a.no_sources)?;
     let observer: &mut dyn radloc_sim::survey::SurveyObserver = match obs.as_mut() {
         Some(o) => o,
         None => &mut NoObserver,
@@ -80,7 +89,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     } else {
         print_summary(&s)?;
         if let Some(dir) = &out {
-            outln!("files      {}", dir.display());
+            outln!("files      {}", dir.dir().display());
         }
         if let Some((files, t)) = &drawn {
             outln!("figures    {} files, drawn in {:.2} s", files.len(), t);

@@ -1,8 +1,9 @@
 //! Options shared by the subcommands (interface.md).
 
-use anyhow::{Context, Result};
+use crate::outdir::OutDir;
+use anyhow::Result;
 use radloc_core::Scenario;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Scenario and parameter overrides.
 #[derive(clap::Args, Debug, Clone)]
@@ -18,6 +19,11 @@ pub struct ScenarioArgs {
 impl ScenarioArgs {
     pub fn load(&self) -> Result<Scenario> {
         Ok(Scenario::load(self.scenario.as_deref(), &self.set)?)
+    }
+
+    /// The scenario file, if one was given (an input no output may replace).
+    pub fn inputs(&self) -> Vec<&Path> {
+        self.scenario.as_deref().into_iter().collect()
     }
 }
 
@@ -43,15 +49,19 @@ pub struct RunArgs {
     /// Print the machine-readable result (JSON) on stdout instead of the summary.
     #[arg(long)]
     pub json: bool,
+    /// Write into an --out directory that holds another command's output
+    /// (its files are removed first).
+    #[arg(long, requires = "out")]
+    pub force: bool,
 }
 
 impl RunArgs {
-    /// Creates the output directory, if one was given.
-    pub fn out_dir(&self) -> Result<Option<PathBuf>> {
-        if let Some(d) = &self.out {
-            std::fs::create_dir_all(d)
-                .with_context(|| format!("cannot create the output directory {}", d.display()))?;
-        }
-        Ok(self.out.clone())
+    /// Opens the output directory for `command`, if one was given
+    /// ([`OutDir::open`]); `inputs` are the files the command reads.
+    pub fn out_dir(&self, command: &str, inputs: &[&Path]) -> Result<Option<OutDir>> {
+        self.out
+            .as_deref()
+            .map(|d| OutDir::open(d, command, self.force, inputs))
+            .transpose()
     }
 }

@@ -2,6 +2,7 @@
 //! of a study (error pattern, iteration histogram, report.html): the bridge
 //! between the engine's observers and the drawing library.
 
+use crate::outdir::OutDir;
 use anyhow::{Context, Result};
 use radloc_core::Scenario;
 use radloc_core::math::{Point, Real};
@@ -196,7 +197,7 @@ fn caption_of(path: &Path) -> String {
 /// Draws every per-survey figure into `dir`; returns the files written and
 /// the time spent drawing (s).
 pub fn draw_survey(
-    dir: &Path,
+    dir: &OutDir,
     scenario: &Scenario,
     run: &SurveyRun,
     summary: &Summary,
@@ -222,12 +223,12 @@ pub fn draw_survey(
         run.planner.as_str(),
         run.records.len()
     ));
-    let written = draw_map(&map, &dir.join("map"), &opts).context("cannot draw the map")?;
+    let written = draw_map(&map, &dir.figure("map")?, &opts).context("cannot draw the map")?;
     report_figs.push(("Map: the region, its free cells shaded by samples taken (visited ones framed), the trajectory and the sources".to_string(), written[0].clone()));
     files.extend(written);
     // Snapshots.
     for s in &obs.snapshots {
-        let stem = dir.join(format!("snapshot-{:03}", s.iteration));
+        let stem = dir.figure(&format!("snapshot-{:03}", s.iteration))?;
         let written = draw_snapshot(s, &stem, &opts)
             .with_context(|| format!("cannot draw {}", stem.display()))?;
         report_figs.push((format!("Iteration {}: posterior mean count rate, particles' source hypotheses, estimates (filled: valid) with their 1.5 m circles", s.iteration), written[0].clone()));
@@ -258,7 +259,7 @@ pub fn draw_survey(
             });
         }
     }
-    let written = draw_progress(&prog, &dir.join("progress"), &opts)
+    let written = draw_progress(&prog, &dir.figure("progress")?, &opts)
         .context("cannot draw the progress figure")?;
     report_figs.push((
         "Progress: E[r], each source's localization error and the planner mode against iteration"
@@ -271,7 +272,7 @@ pub fn draw_survey(
     if !obs.gif_frames.is_empty() {
         let p = write_gif(
             &obs.gif_frames,
-            &dir.join("survey.gif"),
+            &dir.file("survey.gif")?,
             &GifOptions::default(),
         )
         .context("cannot write survey.gif")?;
@@ -351,7 +352,7 @@ pub fn draw_survey(
         report = report.with_figure(ReportFigure::from_file("Animation of the survey", gif)?);
     }
     report = report.with_parameters(toml::to_string(&scenario.raw).unwrap_or_default());
-    files.push(report.write(&dir.join("report.html"))?);
+    files.push(report.write(&dir.file("report.html")?)?);
     Ok((files, draw_time))
 }
 

@@ -27,6 +27,7 @@ mod cmd_study;
 mod cmd_survey;
 mod common;
 mod figures;
+mod outdir;
 mod output;
 
 use clap::{CommandFactory, Parser, Subcommand};
@@ -112,16 +113,27 @@ fn parse_args() -> Result<Cli, ExitCode> {
     }
 }
 
-/// clap's message without the usage block: the first line, its tips, and
-/// a pointer to `--help`.
+/// clap's message without the usage block: the first line, the details
+/// below it (missing arguments, possible values), its tips, and a pointer
+/// to `--help`.
 fn one_line(text: &str) -> String {
-    let mut lines = text.lines().map(str::trim).filter(|l| !l.is_empty());
+    let mut lines = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty());
     let first = lines.next().unwrap_or("invalid arguments");
     let mut out = first.trim_start_matches("error:").trim().to_string();
     for l in lines {
-        if let Some(tip) = l.strip_prefix("tip:") {
-            out.push_str("; ");
-            out.push_str(tip.trim());
+        match l.strip_prefix("tip:") {
+            Some(tip) => {
+                out.push_str("; ");
+                out.push_str(tip.trim());
+            }
+            None => {
+                out.push(' ');
+                out.push_str(l);
+            }
         }
     }
     out.push_str(" (see --help)");

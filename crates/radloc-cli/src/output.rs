@@ -1,13 +1,14 @@
 //! Human and machine output of one survey, and the files of `--out`.
 
 use crate::figures::{FigureObserver, SnapshotSpec};
-use anyhow::{Context, Result};
+use crate::outdir::OutDir;
+use anyhow::{Context, Result, bail};
 use radloc_core::Scenario;
+use radloc_core::measurement::Measurement;
 use radloc_core::num::Compact as C;
 use radloc_sim::csv_io::write_measurements;
 use radloc_sim::summary::{InputSummary, Summary};
 use radloc_sim::survey::SurveyRun;
-use std::path::Path;
 
 pub fn summary_of(run: &SurveyRun, scenario: &Scenario) -> Summary {
     let pos: Vec<(f64, f64)> = scenario
@@ -20,20 +21,31 @@ pub fn summary_of(run: &SurveyRun, scenario: &Scenario) -> Summary {
 
 /// Writes summary.json (and measurements.csv when `with_measurements`).
 pub fn write_files(
-    dir: &Path,
+    dir: &OutDir,
     s: &Summary,
     run: &SurveyRun,
     with_measurements: bool,
 ) -> Result<()> {
-    let p = dir.join("summary.json");
-    std::fs::write(&p, serde_json::to_string_pretty(s)? + "\n")
-        .with_context(|| format!("cannot write {}", p.display()))?;
+    write_summary(dir, s)?;
     if with_measurements {
-        let p = dir.join("measurements.csv");
-        write_measurements(&p, &run.measurements)
-            .with_context(|| format!("cannot write {}", p.display()))?;
+        write_measurements_csv(dir, &run.measurements)?;
     }
     Ok(())
+}
+
+/// Writes summary.json.
+pub fn write_summary(dir: &OutDir, s: &Summary) -> Result<()> {
+    dir.write(
+        "summary.json",
+        (serde_json::to_string_pretty(s)? + "\n").as_bytes(),
+    )?;
+    Ok(())
+}
+
+/// Writes measurements.csv.
+pub fn write_measurements_csv(dir: &OutDir, ms: &[Measurement]) -> Result<()> {
+    let p = dir.file("measurements.csv")?;
+    write_measurements(&p, ms).with_context(|| format!("cannot write {}", p.display()))
 }
 
 fn fmt_opt<T: std::fmt::Display>(v: Option<T>) -> String {
@@ -155,24 +167,54 @@ pub fn print_summary(s: &Summary) -> Result<()> {
     Ok(())
 }
 
-/// Figure options of `survey` and `localize`.
+/// Snapshots drawn unless `--snapshots` says otherwise.
+const DEFAULT_SNAPSHOTS: &str = "25,56,100,200,final";
+/// Iterations between GIF frames unless `--animate-every` says otherwise.
+const DEFAULT_ANIMATE_EVERY: usize = 5;
+
+/// Figure options of `survey` and `localize`. Figures are files: each of
+/// these needs `--out` (an error without it, not silently nothing).
 #[derive(clap::Args, Debug, Clone)]
 pub struct FigureArgs {
-    /// Iterations to draw as snapshots (with --out), e.g. `25,56,final`.
-    #[arg(long, value_name = "LIST", default_value = "25,56,100,200,final")]
-    pub snapshots: String,
-    /// Also write survey.gif, the snapshot view every few iterations.
+    /// Iterations to draw as snapshots (needs --out), e.g. `25,56,final`
+    /// [default: 25,56,100,200,final].
+    #[arg(long, value_name = "LIST")]
+    pub snapshots: Option<String>,
+    /// Also write survey.gif, the snapshot view every few iterations (needs --out).
     #[arg(long)]
     pub animate: bool,
-    /// Iterations between GIF frames.
-    #[arg(long, value_name = "N", default_value_t = 5)]
-    pub animate_every: usize,
+    /// Iterations between GIF frames (with --animate) [default: 5].
+    #[arg(long, value_name = "N")]
+    pub animate_every: Option<usize>,
     /// Write no figures (summary.json and measurements.csv only).
     #[arg(long)]
     pub no_figures: bool,
 }
 
 impl FigureArgs {
+    /// The options agree with each other and with `--out` (`has_out`).
+    pub fn check(&self, has_out: bool) -> Result<()> {
+        SnapshotSpec::parse(self.snapshots.as_deref().unwrap_or(DEFAULT_SNAPSHOTS))?;
+        if self.animate_every.is_some() && !self.animate {
+            bail!("--animate-every sets the GIF's frames: it needs --animate");
+        }
+        if self.animate_every == Some(0) {
+            bail!("--animate-every must be at least 1");
+        }
+        for (given, flag) in [
+            (self.animate, "--animate"),
+            (self.snapshots.is_some(), "--snapshots"),
+        ] {
+            if given && !has_out {
+                bail!("{flag} draws figures, which are written only with --out DIR");
+            }
+            if given && self.no_figures {
+                bail!("{flag} draws figures, and --no-figures asks for none");
+            }
+        }
+        Ok(())
+    }
+
     /// The figure observer, when figures are to be drawn.
     pub fn observer(
         &self,
@@ -180,17 +222,11 @@ impl FigureArgs {
         has_out: bool,
         no_sources: bool,
     ) -> Result<Option<FigureObserver>> {
-        let spec = SnapshotSpec::parse(&self.snapshots)?;
-        if self.animate_every == 0 {
-            anyhow::bail!("--animate-every must be at least 1");
-        }
+        self.check(has_out)?;
+        let spec = SnapshotSpec::parse(self.snapshots.as_deref().unwrap_or(DEFAULT_SNAPSHOTS))?;
+        let every = self.animate_every.unwrap_or(DEFAULT_ANIMATE_EVERY);
         Ok((has_out && !self.no_figures).then(|| {
-            FigureObserver::new(
-                scenario,
-                spec,
-                self.animate.then_some(self.animate_every),
-                no_sources,
-            )
+            FigureObserver::new(scenario, spec, self.animate.then_some(every), no_sources)
         }))
     }
 }

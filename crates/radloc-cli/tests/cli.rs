@@ -5,6 +5,8 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+#[path = "cli/contradictions.rs"]
+mod contradictions;
 #[path = "cli/limits.rs"]
 mod limits;
 #[path = "cli/messages.rs"]

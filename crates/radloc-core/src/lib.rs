@@ -1,8 +1,8 @@
 //! Core types of radloc: numbers and points ([`math`]), the region of
 //! interest ([`geometry`]), scenario files ([`scenario`]), the measurement
 //! model of the paper ([`physics`]), seeded randomness ([`rng`]), the
-//! largest sizes a scenario may ask for ([`limits`]) and numbers for
-//! messages ([`num`]).
+//! largest sizes a scenario may ask for ([`limits`]), numbers for
+//! messages ([`num`]) and files written whole ([`files`]).
 //!
 //! Units throughout: metres, seconds, counts per second (cps); angles in
 //! radians counter-clockwise from +x. The frame is local, metric and
@@ -11,6 +11,7 @@
 //! Reference: T. Lazna, L. Zalud, "Localizing Multiple Radiation Sources
 //! Actively with a Particle Filter".
 
+pub mod files;
 pub mod geometry;
 pub mod limits;
 pub mod math;

@@ -1,6 +1,5 @@
 //! An animated GIF of snapshots.
 
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use radloc_core::Real;
@@ -89,13 +88,10 @@ pub fn write_gif(
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let file = std::fs::File::create(path).map_err(|source| PlotError::Write {
-        path: path.to_path_buf(),
-        error: source,
-    })?;
+    let mut bytes = Vec::new();
     let mut palette = Palette::new();
-    let mut enc = gif::Encoder::new(BufWriter::new(file), w as u16, h as u16, &palette.rgb)
-        .map_err(encode_err)?;
+    let mut enc =
+        gif::Encoder::new(&mut bytes, w as u16, h as u16, &palette.rgb).map_err(encode_err)?;
     if opts.repeat {
         enc.set_repeat(gif::Repeat::Infinite).map_err(encode_err)?;
     }
@@ -112,6 +108,9 @@ pub fn write_gif(
         frame.delay = delay;
         enc.write_frame(&frame).map_err(encode_err)?;
     }
+    // Writes the trailer.
+    enc.into_inner().map_err(encode_err)?;
+    crate::render::write_file(path, &bytes)?;
     Ok(path.to_path_buf())
 }
 

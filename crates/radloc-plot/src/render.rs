@@ -1,6 +1,7 @@
-//! Rendering a figure to an RGB buffer, a PNG file and an SVG file.
+//! Rendering a figure to an RGB buffer, a PNG file and an SVG file. Every
+//! file is encoded in memory and written whole
+//! ([`radloc_core::files::write_atomic`]).
 
-use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
@@ -10,6 +11,7 @@ use plotters::style::WHITE;
 use crate::error::{DrawError, DrawResult};
 use crate::font::{FONT_FAMILY, SVG_FONT_FAMILY, ensure_font};
 use crate::{FigureOptions, PlotError};
+use radloc_core::files::write_atomic;
 
 /// Something that draws itself on a white canvas of the size it was laid
 /// out for.
@@ -67,15 +69,13 @@ fn fix_svg(s: String) -> String {
     )
 }
 
-/// Encodes an RGB buffer as PNG at `path`.
+/// Encodes an RGB buffer as PNG at `path` (replaced whole: a failed write
+/// leaves no truncated PNG).
 pub(crate) fn write_png(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<(), PlotError> {
     use image::ImageEncoder;
-    let file = std::fs::File::create(path).map_err(|source| PlotError::Write {
-        path: path.to_path_buf(),
-        error: source,
-    })?;
+    let mut png = Vec::new();
     let enc = image::codecs::png::PngEncoder::new_with_quality(
-        BufWriter::new(file),
+        &mut png,
         image::codecs::png::CompressionType::Fast,
         image::codecs::png::FilterType::Sub,
     );
@@ -83,7 +83,16 @@ pub(crate) fn write_png(path: &Path, rgb: &[u8], w: u32, h: u32) -> Result<(), P
         .map_err(|e| PlotError::Encode {
             path: path.to_path_buf(),
             message: e.to_string(),
-        })
+        })?;
+    write_file(path, &png)
+}
+
+/// Writes a finished file whole ([`write_atomic`]).
+pub(crate) fn write_file(path: &Path, bytes: &[u8]) -> Result<(), PlotError> {
+    write_atomic(path, bytes).map_err(|error| PlotError::Write {
+        path: path.to_path_buf(),
+        error,
+    })
 }
 
 /// Writes `stem.png` and/or `stem.svg` as `opts` asks; returns the paths.
@@ -111,10 +120,7 @@ pub(crate) fn write_figure<F: Figure>(
             path: path.clone(),
             message: e.0,
         })?;
-        std::fs::write(&path, svg).map_err(|source| PlotError::Write {
-            path: path.clone(),
-            error: source,
-        })?;
+        write_file(&path, svg.as_bytes())?;
         out.push(path);
     }
     Ok(out)

@@ -225,10 +225,7 @@ impl Report {
 
     /// Writes the page to `path`.
     pub fn write(&self, path: &Path) -> Result<PathBuf, PlotError> {
-        std::fs::write(path, self.to_html()).map_err(|source| PlotError::Write {
-            path: path.to_path_buf(),
-            error: source,
-        })?;
+        crate::render::write_file(path, self.to_html().as_bytes())?;
         Ok(path.to_path_buf())
     }
 }

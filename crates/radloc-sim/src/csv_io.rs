@@ -3,6 +3,7 @@
 //! (`heading` is used when present; others are ignored). Rows must be in
 //! time order. Every error names the file, the line and the problem.
 
+use radloc_core::files::write_atomic;
 use radloc_core::math::Real;
 use radloc_core::measurement::Measurement;
 use std::io::Write;
@@ -141,9 +142,10 @@ pub fn parse_measurement_rows(text: &str, file: &str) -> Result<Vec<(u64, Measur
     Ok(out)
 }
 
-/// Writes measurements as CSV (`t,x,y,heading,cps`); numbers round-trip exactly.
+/// Writes measurements as CSV (`t,x,y,heading,cps`); numbers round-trip
+/// exactly. The file is replaced whole ([`write_atomic`]).
 pub fn write_measurements(path: &Path, ms: &[Measurement]) -> std::io::Result<()> {
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    let mut w = Vec::with_capacity(48 * ms.len() + 32);
     writeln!(w, "t,x,y,heading,cps")?;
     for m in ms {
         match m.heading {
@@ -151,7 +153,7 @@ pub fn write_measurements(path: &Path, ms: &[Measurement]) -> std::io::Result<()
             None => writeln!(w, "{},{},{},,{}", m.t, m.x, m.y, m.cps)?,
         }
     }
-    w.flush()
+    write_atomic(path, &w)
 }
 
 #[cfg(test)]

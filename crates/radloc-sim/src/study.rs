@@ -61,6 +61,10 @@ impl Job {
     }
 }
 
+/// Most runs a study may hold in all: every run's errors per iteration are
+/// kept in memory for the table (about 15 kB a run on the reference site).
+pub const MAX_RUNS: usize = 100_000;
+
 /// The study's settings.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StudySpec {
@@ -76,9 +80,15 @@ pub struct StudySpec {
     pub fresh_noise: bool,
     /// The scenario's name.
     pub scenario: String,
-    /// The scenario file ("" for the built-in reference site).
+    /// The scenario file, as an absolute path ("" for the built-in
+    /// reference site), so that a study resumes from any directory.
     pub scenario_file: String,
     pub overrides: Vec<String>,
+    /// [`Scenario::digest`] of the scenario the study began on (empty in
+    /// studies written before it was kept): a resume on an edited
+    /// scenario is refused.
+    #[serde(default)]
+    pub scenario_digest: String,
 }
 
 impl StudySpec {
@@ -98,13 +108,52 @@ impl StudySpec {
             scenario: String::new(),
             scenario_file: String::new(),
             overrides: Vec::new(),
+            scenario_digest: String::new(),
         }
     }
 
-    /// Records which scenario the study runs on.
+    /// Records which scenario the study runs on: its name, its file (made
+    /// absolute) and its digest.
     pub fn set_scenario(&mut self, scenario: &Scenario, file: Option<&std::path::Path>) {
         self.scenario = scenario.name.clone();
-        self.scenario_file = file.map(|p| p.display().to_string()).unwrap_or_default();
+        self.scenario_file = file
+            .map(|p| {
+                std::path::absolute(p)
+                    .unwrap_or_else(|_| p.to_path_buf())
+                    .display()
+                    .to_string()
+            })
+            .unwrap_or_default();
+        self.scenario_digest = scenario.digest();
+    }
+
+    /// Whether `other` describes the same study: every setting equal, and
+    /// the same scenario. When both know the scenario's digest, the digest
+    /// decides and the file's path may differ (shards started from other
+    /// directories, a scenario moved since).
+    pub fn same_study(&self, other: &StudySpec) -> bool {
+        if self.scenario_digest.is_empty() || other.scenario_digest.is_empty() {
+            return self == other;
+        }
+        let strip = |s: &StudySpec| StudySpec {
+            scenario_file: String::new(),
+            ..s.clone()
+        };
+        strip(self) == strip(other)
+    }
+
+    /// How many runs the study holds, computed without listing them (for
+    /// checking a size before anything is allocated); saturates.
+    pub fn job_count(&self) -> usize {
+        let mut n = 0usize;
+        for &planner in &self.planners {
+            let with = match planner {
+                PlannerKind::Active => self.runs,
+                _ => self.systematic_runs,
+            };
+            n = n.saturating_add(with).saturating_add(self.no_source_runs);
+        }
+        n
     }
 
     /// The scenario file ("" for the built-in one).

@@ -6,12 +6,13 @@
 //! A study killed at any moment (a crash, SIGKILL, a power cut) loses no
 //! finished run and can be resumed: `runs.jsonl` is only appended to, a
 //! line torn by the kill is cut off on resume (its run is run again), and
-//! the other files are replaced whole ([`write_file_atomic`]), never left
-//! half written.
+//! the other files are replaced whole
+//! ([`radloc_core::files::write_atomic`]), never left half written.
 
 use crate::study::{
     Datasets, Job, PlannerFactory, RunRecord, SeriesStats, StudySpec, run_job, study_stats,
 };
+use radloc_core::files::write_atomic;
 use radloc_core::scenario::Scenario;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -71,36 +72,6 @@ pub fn read_runs(path: &Path) -> Result<Vec<RunRecord>, StudyError> {
         }
     }
     Ok(out)
-}
-
-/// Writes `bytes` to `path` so that a crash leaves either the old file or
-/// the new one, never a part: a temporary file beside it, synced to the
-/// disk, renamed over `path`.
-pub fn write_file_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| std::io::Error::other("not a file name"))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let mut f = std::fs::File::create(&tmp)?;
-    f.write_all(bytes)?;
-    f.sync_all()?;
-    drop(f);
-    std::fs::rename(&tmp, path)?;
-    // The rename itself reaches the disk with the directory (best effort:
-    // not every platform can open a directory).
-    if let Some(dir) = path.parent()
-        && let Ok(d) = std::fs::File::open(if dir.as_os_str().is_empty() {
-            Path::new(".")
-        } else {
-            dir
-        })
-    {
-        let _ = d.sync_all();
-    }
-    Ok(())
 }
 
 /// Appends finished runs to `runs.jsonl`, one line each, written with one
@@ -230,31 +201,104 @@ impl StudyReport {
     }
 }
 
-/// Writes `spec.json`, or checks it against an existing one (resume).
-pub fn write_or_check_spec(dir: &Path, spec: &StudySpec) -> Result<(), StudyError> {
+/// `spec.json`: the study's settings and which part of it the directory
+/// holds (`"all"`, or `"K/N"` for a shard; absent in studies written before
+/// it was kept).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct SpecFile {
+    #[serde(flatten)]
+    spec: StudySpec,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    shard: Option<String>,
+}
+
+/// The part of a study a directory holds: `None` the whole study, or
+/// shard `(k, n)`.
+pub type Part = Option<(usize, usize)>;
+
+fn part_name(part: Part) -> String {
+    match part {
+        None => "all".into(),
+        Some((k, n)) => format!("{k}/{n}"),
+    }
+}
+
+fn parse_part(s: &str) -> Option<Part> {
+    if s == "all" {
+        return Some(None);
+    }
+    let (k, n) = s.split_once('/')?;
+    Some(Some((k.trim().parse().ok()?, n.trim().parse().ok()?)))
+}
+
+fn describe_part(part: Part) -> String {
+    match part {
+        None => "the whole study".into(),
+        Some((k, n)) => format!("shard {k}/{n}"),
+    }
+}
+
+/// Writes `spec.json`, or checks it against an existing one (resume): the
+/// same study ([`StudySpec::same_study`]) and the same part of it.
+pub fn write_or_check_spec(dir: &Path, spec: &StudySpec, part: Part) -> Result<(), StudyError> {
     let p = dir.join("spec.json");
     if p.exists() {
-        let old = read_spec(dir)?;
-        if &old != spec {
+        let (old, old_part) = read_spec_part(dir)?;
+        if !old.same_study(spec) {
             return Err(StudyError::Mismatch(format!(
                 "{}: this directory holds a study with other settings; resume it with the same options or use another directory",
                 p.display()
             )));
         }
+        if let Some(old_part) = old_part
+            && old_part != part
+        {
+            return Err(StudyError::Mismatch(format!(
+                "{}: this directory holds {} of the study, not {}",
+                p.display(),
+                describe_part(old_part),
+                describe_part(part)
+            )));
+        }
         return Ok(());
     }
-    let text = serde_json::to_string_pretty(spec).expect("serialisable") + "\n";
-    write_file_atomic(&p, text.as_bytes()).map_err(io(&p))
+    let file = SpecFile {
+        spec: spec.clone(),
+        shard: Some(part_name(part)),
+    };
+    let text = serde_json::to_string_pretty(&file).expect("serialisable") + "\n";
+    write_atomic(&p, text.as_bytes()).map_err(io(&p))
 }
 
 pub fn read_spec(dir: &Path) -> Result<StudySpec, StudyError> {
+    Ok(read_spec_part(dir)?.0)
+}
+
+/// The study in `dir` and the part of it the directory holds, when known:
+/// from `spec.json`, or for older studies from `study.json`'s `shard`.
+pub fn read_spec_part(dir: &Path) -> Result<(StudySpec, Option<Part>), StudyError> {
     let p = dir.join("spec.json");
     let text = std::fs::read_to_string(&p).map_err(io(&p))?;
-    serde_json::from_str(&text).map_err(|e| StudyError::Parse {
+    let file: SpecFile = serde_json::from_str(&text).map_err(|e| StudyError::Parse {
         file: p.display().to_string(),
         line: e.line(),
         message: e.to_string(),
-    })
+    })?;
+    let part = match &file.shard {
+        Some(s) => Some(parse_part(s).ok_or_else(|| StudyError::Parse {
+            file: p.display().to_string(),
+            line: 1,
+            message: format!("shard {s:?} is neither \"all\" nor K/N"),
+        })?),
+        None => std::fs::read_to_string(dir.join("study.json"))
+            .ok()
+            .and_then(|t| serde_json::from_str::<StudyReport>(&t).ok())
+            .and_then(|r| match r.shard {
+                None => Some(None),
+                Some(s) => parse_part(&s),
+            }),
+    };
+    Ok((file.spec, part))
 }
 
 #[cfg(test)]
@@ -269,17 +313,29 @@ mod tests {
     }
 
     #[test]
-    fn atomic_write_replaces_the_whole_file_and_leaves_no_temporary() {
-        let d = tmp("atomic");
-        let p = d.join("study.json");
-        write_file_atomic(&p, b"first, a longer text\n").unwrap();
-        write_file_atomic(&p, b"second\n").unwrap();
-        assert_eq!(std::fs::read(&p).unwrap(), b"second\n");
-        let names: Vec<_> = std::fs::read_dir(&d)
-            .unwrap()
-            .map(|e| e.unwrap().file_name())
-            .collect();
-        assert_eq!(names, ["study.json"]);
+    fn spec_keeps_the_part_of_the_study() {
+        let d = tmp("part");
+        let spec = StudySpec::paper(1, 10);
+        write_or_check_spec(&d, &spec, Some((2, 4))).unwrap();
+        let (back, part) = read_spec_part(&d).unwrap();
+        assert_eq!(back, spec);
+        assert_eq!(part, Some(Some((2, 4))));
+        write_or_check_spec(&d, &spec, Some((2, 4))).unwrap();
+        let e = write_or_check_spec(&d, &spec, Some((1, 4))).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("holds shard 2/4 of the study, not shard 1/4"),
+            "{e}"
+        );
+        let e = write_or_check_spec(&d, &spec, None).unwrap_err();
+        assert!(e.to_string().contains("not the whole study"), "{e}");
+        let other = StudySpec::paper(2, 10);
+        let e = write_or_check_spec(&d, &other, Some((2, 4))).unwrap_err();
+        assert!(e.to_string().contains("other settings"), "{e}");
+        // A spec.json written before the part was kept: unknown.
+        std::fs::write(d.join("spec.json"), serde_json::to_string(&spec).unwrap()).unwrap();
+        assert_eq!(read_spec_part(&d).unwrap().1, None);
+        write_or_check_spec(&d, &spec, Some((1, 4))).unwrap();
         std::fs::remove_dir_all(&d).unwrap();
     }
 

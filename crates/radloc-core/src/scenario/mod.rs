@@ -984,6 +984,38 @@ impl Scenario {
         })
     }
 
+    /// A digest of what the scenario describes: every parameter as
+    /// validated (overrides applied, defaults filled in) and the region's
+    /// coordinates, so a GeoJSON file's content counts rather than its
+    /// name; the file's comments, layout and path do not. A study keeps it
+    /// to refuse resuming on a scenario edited meanwhile. FNV-1a over 64
+    /// bits: it detects changes, it is not a cryptographic hash.
+    ///
+    /// ```
+    /// use radloc_core::Scenario;
+    ///
+    /// let a = Scenario::reference_site();
+    /// let b = Scenario::load(None, &["filter.particles=2000".into()]).unwrap();
+    /// assert_eq!(a.digest(), Scenario::reference_site().digest());
+    /// assert_ne!(a.digest(), b.digest());
+    /// assert!(a.digest().starts_with("fnv1a64:"));
+    /// ```
+    pub fn digest(&self) -> String {
+        let mut raw = self.raw.clone();
+        raw.region = toml::Value::String(String::new());
+        let mut bytes = serde_json::to_vec(&raw).expect("a scenario serialises");
+        let rings = std::iter::once(self.region.boundary())
+            .chain(self.region.obstacles().iter().map(|o| o.as_slice()));
+        for ring in rings {
+            bytes.push(b'|');
+            for p in ring {
+                bytes.extend_from_slice(&p.x.to_bits().to_le_bytes());
+                bytes.extend_from_slice(&p.y.to_bits().to_le_bytes());
+            }
+        }
+        format!("fnv1a64:{:016x}", fnv1a64(&bytes))
+    }
+
     /// The cell decomposition at the scenario's cell size.
     pub fn cells(&self) -> CellGrid {
         CellGrid::new(&self.region, self.survey.cell_size)
@@ -993,6 +1025,16 @@ impl Scenario {
     pub fn true_sources(&self) -> Vec<Source> {
         self.sources.iter().map(|s| s.source()).collect()
     }
+}
+
+/// The 64-bit FNV-1a hash of `bytes`.
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
 }
 
 fn load_geojson(

@@ -140,3 +140,42 @@ fn geojson_region_from_file() {
     assert_eq!(t.cells().len(), s.cells().len());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn fnv1a_reference_values() {
+    // The published test vectors of FNV-1a, 64 bits.
+    assert_eq!(fnv1a64(b""), 0xcbf29ce484222325);
+    assert_eq!(fnv1a64(b"a"), 0xaf63dc4c8601ec8c);
+    assert_eq!(fnv1a64(b"foobar"), 0x85944171f73967e8);
+}
+
+#[test]
+fn digest_follows_the_content_not_the_text() {
+    let a = Scenario::from_toml_str(&minimal(""), "a.toml", None, &[]).unwrap();
+    let commented = format!("# a comment\n{}\n\n", minimal(""));
+    let b = Scenario::from_toml_str(&commented, "elsewhere/b.toml", None, &[]).unwrap();
+    assert_eq!(a.digest(), b.digest(), "comments and the path do not count");
+    let c = Scenario::from_toml_str(
+        &minimal("[filter]\nparticles = 10000\n"),
+        "c.toml",
+        None,
+        &[],
+    )
+    .unwrap();
+    assert_eq!(
+        a.digest(),
+        c.digest(),
+        "a default written out is the default"
+    );
+    let d = Scenario::from_toml_str(
+        &minimal("[filter]\nparticles = 9999\n"),
+        "d.toml",
+        None,
+        &[],
+    )
+    .unwrap();
+    assert_ne!(a.digest(), d.digest());
+    let moved = "[region]\nboundary = [[0,0],[10,0],[10,10.5],[0,10]]\n";
+    let e = Scenario::from_toml_str(moved, "e.toml", None, &[]).unwrap();
+    assert_ne!(a.digest(), e.digest(), "a vertex moved");
+}
