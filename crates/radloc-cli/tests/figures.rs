@@ -9,15 +9,11 @@ use std::process::Command;
 
 fn survey(dir: &PathBuf, extra: &[&str]) -> serde_json::Value {
     let _ = std::fs::remove_dir_all(dir);
-    let mut args = vec![
-        "survey",
-        "--seed",
-        "6",
-        "--out",
-        dir.to_str().unwrap(),
-        "--snapshots",
-        "25,final",
-    ];
+    let mut args = vec!["survey", "--seed", "6", "--out", dir.to_str().unwrap()];
+    // Snapshots and --no-figures contradict each other.
+    if !extra.contains(&"--no-figures") {
+        args.extend_from_slice(&["--snapshots", "25,final"]);
+    }
     args.extend_from_slice(extra);
     let out = Command::new(env!("CARGO_BIN_EXE_radloc"))
         .args(&args)
@@ -110,6 +106,10 @@ fn no_figures_without_out_or_with_no_figures() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert_eq!(names, vec!["measurements.csv", "summary.json"]);
+    // And the list of what was written (for a later run into the same dir).
+    assert_eq!(
+        names,
+        vec![".radloc-outputs.json", "measurements.csv", "summary.json"]
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

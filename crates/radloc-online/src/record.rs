@@ -109,21 +109,11 @@ pub enum Entry {
     Event(String),
 }
 
-/// A 64-bit FNV-1a digest (hex) of everything in `scenario` that the
-/// session's replies depend on: region, sources, background, detector,
-/// robot, survey, filter and planner parameters (not the name, description
-/// or file path).
+/// The digest of `scenario` kept in a record's header:
+/// [`Scenario::digest`] (everything the session's replies depend on, not
+/// the name, description or file path).
 pub fn scenario_digest(s: &Scenario) -> String {
-    let text = format!(
-        "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}",
-        s.region, s.sources, s.background, s.detector, s.robot, s.survey, s.filter, s.planner
-    );
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("{h:016x}")
+    s.digest()
 }
 
 /// Appends entries to a record, one `write` per line.

@@ -984,12 +984,14 @@ impl Scenario {
         })
     }
 
-    /// A digest of what the scenario describes: every parameter as
-    /// validated (overrides applied, defaults filled in) and the region's
-    /// coordinates, so a GeoJSON file's content counts rather than its
-    /// name; the file's comments, layout and path do not. A study keeps it
-    /// to refuse resuming on a scenario edited meanwhile. FNV-1a over 64
-    /// bits: it detects changes, it is not a cryptographic hash.
+    /// A digest of what the scenario describes: a 64-bit FNV-1a hash (16
+    /// hex digits) of everything the surveys depend on, as validated (the
+    /// region's coordinates, sources, background, detector, robot, survey,
+    /// filter and planner parameters), so a GeoJSON file's content counts
+    /// rather than its name; not the name, description, file path or the
+    /// file's comments and layout. A live session's record and a study keep
+    /// it, to notice a scenario changed meanwhile. It detects changes; it is
+    /// not a cryptographic hash.
     ///
     /// ```
     /// use radloc_core::Scenario;
@@ -998,22 +1000,21 @@ impl Scenario {
     /// let b = Scenario::load(None, &["filter.particles=2000".into()]).unwrap();
     /// assert_eq!(a.digest(), Scenario::reference_site().digest());
     /// assert_ne!(a.digest(), b.digest());
-    /// assert!(a.digest().starts_with("fnv1a64:"));
+    /// assert_eq!(a.digest().len(), 16);
     /// ```
     pub fn digest(&self) -> String {
-        let mut raw = self.raw.clone();
-        raw.region = toml::Value::String(String::new());
-        let mut bytes = serde_json::to_vec(&raw).expect("a scenario serialises");
-        let rings = std::iter::once(self.region.boundary())
-            .chain(self.region.obstacles().iter().map(|o| o.as_slice()));
-        for ring in rings {
-            bytes.push(b'|');
-            for p in ring {
-                bytes.extend_from_slice(&p.x.to_bits().to_le_bytes());
-                bytes.extend_from_slice(&p.y.to_bits().to_le_bytes());
-            }
-        }
-        format!("fnv1a64:{:016x}", fnv1a64(&bytes))
+        let text = format!(
+            "{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}|{:?}",
+            self.region,
+            self.sources,
+            self.background,
+            self.detector,
+            self.robot,
+            self.survey,
+            self.filter,
+            self.planner
+        );
+        format!("{:016x}", fnv1a64(text.as_bytes()))
     }
 
     /// The cell decomposition at the scenario's cell size.
