@@ -6,7 +6,22 @@ use radloc_core::num::Compact as C;
 use serde_json::json;
 use std::process::ExitCode;
 
+/// The size limits a scenario is checked against (`radloc_core::limits`),
+/// shown by `radloc scenario --help`.
+const LIMITS_HELP: &str = "\
+Size limits, checked before anything is allocated (beyond one, an error names the parameters):
+        1e8 m  a region vertex's |x|, |y|
+       100 km  each side of the region's bounding box
+    1 000 000  grid cells: width / survey.cell_size x height / survey.cell_size
+         2 GB  the filter: filter.particles x (200 + 52 x filter.max_sources) bytes
+       10 000  points checking a step: speed x detector.sample_period / planner.path_check_step
+       10 000  steps of a turn in place: 2 pi / (robot.turn_rate x detector.sample_period)
+      100 000  systematic lines: height / survey.line_spacing
+    1 000 000  systematic samples: about free area / survey.line_spacing / (survey.speed x detector.sample_period)
+    4 000 000  survey.max_iterations";
+
 #[derive(clap::Args, Debug)]
+#[command(after_long_help = LIMITS_HELP)]
 pub struct Args {
     #[command(flatten)]
     pub scenario: ScenarioArgs,
@@ -96,4 +111,32 @@ pub fn run(a: Args) -> Result<ExitCode> {
         outln!("valid      yes");
     }
     Ok(ExitCode::SUCCESS)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::LIMITS_HELP;
+    use radloc_core::limits::*;
+    use radloc_core::num::count;
+
+    #[test]
+    fn the_help_states_the_limits_of_the_code() {
+        for n in [
+            MAX_GRID_CELLS,
+            MAX_ARC_POINTS,
+            MAX_TURN_STEPS,
+            MAX_SYSTEMATIC_LINES,
+            MAX_SYSTEMATIC_SAMPLES,
+            MAX_ITERATIONS as f64,
+        ] {
+            assert!(LIMITS_HELP.contains(&count(n)), "{n}");
+        }
+        assert!(LIMITS_HELP.contains(&format!(" {:e} m ", MAX_COORDINATE_M)));
+        assert!(LIMITS_HELP.contains(&format!("{} km", MAX_EXTENT_M / 1000.0)));
+        assert!(LIMITS_HELP.contains(&human_bytes(MAX_FILTER_BYTES)));
+        assert!(LIMITS_HELP.contains(&format!(
+            "({} + {} x filter.max_sources)",
+            PARTICLE_BYTES, SOURCE_SLOT_BYTES
+        )));
+    }
 }
