@@ -1,9 +1,12 @@
-//! `radloc scenario`: check a scenario and describe it.
+//! `radloc scenario`: check a scenario and describe it; `radloc scenario
+//! generate`: print a random valid site.
 
 use crate::common::ScenarioArgs;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use radloc_core::num::Compact as C;
+use radloc_core::scenario::generate::generate_toml;
 use serde_json::json;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// The size limits a scenario is checked against (`radloc_core::limits`),
@@ -22,7 +25,10 @@ Size limits, checked before anything is allocated (beyond one, an error names th
 
 #[derive(clap::Args, Debug)]
 #[command(after_long_help = LIMITS_HELP)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct Args {
+    #[command(subcommand)]
+    pub action: Option<Action>,
     #[command(flatten)]
     pub scenario: ScenarioArgs,
     /// Print JSON instead of the description.
@@ -34,7 +40,38 @@ pub struct Args {
     pub defaults: bool,
 }
 
+#[derive(clap::Subcommand, Debug)]
+pub enum Action {
+    /// Print a random valid site as a scenario file: a random simple
+    /// boundary, 0-15 obstacles, 0-6 sources (the same site for the same seed).
+    Generate(GenerateArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct GenerateArgs {
+    /// Seed of the site.
+    #[arg(long)]
+    pub seed: u64,
+    /// Write the scenario to FILE instead of stdout.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+}
+
+fn generate(a: GenerateArgs) -> Result<ExitCode> {
+    let text = generate_toml(a.seed);
+    match &a.out {
+        Some(f) => {
+            std::fs::write(f, &text).with_context(|| format!("cannot write {}", f.display()))?
+        }
+        None => out!("{text}"),
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 pub fn run(a: Args) -> Result<ExitCode> {
+    if let Some(Action::Generate(g)) = a.action {
+        return generate(g);
+    }
     if a.defaults {
         out!("{}", radloc_core::scenario::defaults::defaults_toml());
         return Ok(ExitCode::SUCCESS);

@@ -270,3 +270,47 @@ fn closed_stdout_is_not_a_panic() {
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.status.success(), "{:?}: {err}", out.status);
 }
+
+#[test]
+fn scenario_generate_prints_a_valid_site() {
+    let out = radloc(&["scenario", "generate", "--seed", "11"]);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("name = \"generated-11\""), "{text}");
+    // The same seed gives the same site; the file it writes is the text.
+    assert_eq!(
+        radloc(&["scenario", "generate", "--seed", "11"]).stdout,
+        text.as_bytes()
+    );
+    let d = tmp("generate");
+    let f = d.join("g.toml");
+    let fs = f.display().to_string();
+    let out = radloc(&["scenario", "generate", "--seed", "11", "--out", &fs]);
+    assert!(out.status.success() && out.stdout.is_empty());
+    assert_eq!(std::fs::read_to_string(&f).unwrap(), text);
+    // ... and `radloc scenario` finds it valid.
+    let out = radloc(&["scenario", "--scenario", &fs, "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["valid"], true);
+    assert!(v["free_cells"].as_u64().unwrap() > 0);
+    // Another seed, another site.
+    assert_ne!(
+        radloc(&["scenario", "generate", "--seed", "12"]).stdout,
+        text.as_bytes()
+    );
+    let out = radloc(&["scenario", "generate"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--seed"));
+    fails_with(
+        &radloc(&[
+            "scenario",
+            "generate",
+            "--seed",
+            "1",
+            "--out",
+            "/nonexistent/g.toml",
+        ]),
+        &["cannot write", "/nonexistent/g.toml"],
+    );
+}

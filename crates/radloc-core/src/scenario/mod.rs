@@ -5,6 +5,7 @@
 //! The reference site of the paper is built in: [`Scenario::reference_site`].
 
 pub mod defaults;
+pub mod generate;
 mod geojson_region;
 pub mod raw;
 
