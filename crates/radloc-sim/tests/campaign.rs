@@ -1,0 +1,352 @@
+//! Safety campaign: seeded active surveys on random sites
+//! ([`radloc_core::scenario::generate`]), one site per run, each run
+//! checked for
+//!
+//! * samples outside the free region (every recorded pose must be free),
+//!   and steps whose path leaves it (re-sampled every 1 cm, as in
+//!   `safety.rs`, and the survey's own count);
+//! * panics (each run under `catch_unwind`) and filter errors;
+//! * NaN or infinite numbers anywhere in the run's records, scores and
+//!   `summary.json`;
+//! * the end: completed (every free cell visited) or capped, and then the
+//!   cause (which cells stayed unvisited, and how close to a wall).
+//!
+//! `fifty_runs` is part of the test suite; the full campaign is
+//!
+//! ```text
+//! cargo test --release -p radloc-sim --test campaign -- --ignored --nocapture
+//! ```
+//!
+//! (10 000 runs; `RADLOC_CAMPAIGN_RUNS=N` for another count). The filter
+//! runs with 300 particles for speed; the planner's safety rules do not
+//! depend on the particle count.
+
+use radloc_core::scenario::Scenario;
+use radloc_core::scenario::generate::generate;
+use radloc_planner::active::ActivePlanner;
+use radloc_planner::kinematics::arc_points;
+use radloc_sim::summary::Summary;
+use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, SurveyRun, run_active};
+use rayon::prelude::*;
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::time::Instant;
+
+/// Seed of the surveys' randomness (the site of run `i` is generated from
+/// seed `i`).
+const CAMPAIGN_SEED: u64 = 2027;
+
+/// How one run ended.
+#[derive(Debug)]
+enum End {
+    Completed,
+    /// The iteration cap, with the cause.
+    Capped(String),
+    /// The filter refused a step.
+    Error(String),
+    Panicked(String),
+}
+
+#[derive(Debug)]
+struct RunCheck {
+    run: u64,
+    end: End,
+    iterations: usize,
+    /// Recorded poses outside the free region.
+    outside_samples: usize,
+    /// Steps whose 1 cm re-sampled path leaves the free region, plus the
+    /// survey's own count.
+    unsafe_steps: usize,
+    /// Names of the non-finite numbers found.
+    non_finite: Vec<String>,
+}
+
+fn check_finite(out: &mut Vec<String>, name: &str, v: f64) {
+    if !v.is_finite() && out.len() < 10 {
+        out.push(format!("{name} = {v}"));
+    }
+}
+
+/// Every number of the run's records, scores and summary.
+fn non_finite(r: &SurveyRun, s: &Summary) -> Vec<String> {
+    let mut out = Vec::new();
+    let o = &mut out;
+    for rec in &r.records {
+        let i = rec.iteration;
+        for (name, v) in [
+            ("t", rec.t),
+            ("x", rec.pose.x),
+            ("y", rec.pose.y),
+            ("heading", rec.pose.heading),
+            ("cps", rec.cps),
+            ("expected_count", rec.expected_count),
+            ("background", rec.background),
+            ("n_eff", rec.n_eff),
+        ] {
+            check_finite(o, &format!("iteration {i} {name}"), v);
+        }
+        if let Some(c) = rec.command {
+            check_finite(o, &format!("iteration {i} command v"), c.v);
+            check_finite(o, &format!("iteration {i} command omega"), c.omega);
+        }
+        for (k, e) in rec.sources.iter().enumerate() {
+            for (name, v) in [
+                ("x", e.x),
+                ("y", e.y),
+                ("intensity", e.intensity),
+                ("var_x", e.var_x),
+                ("var_y", e.var_y),
+            ] {
+                check_finite(o, &format!("iteration {i} source {k} {name}"), v);
+            }
+        }
+    }
+    for (i, sc) in r.scores.iter().enumerate() {
+        for e in sc.errors.iter().flatten() {
+            check_finite(o, &format!("score {i} error"), *e);
+        }
+    }
+    check_finite(o, "summary expected_source_count", s.expected_source_count);
+    check_finite(o, "summary estimated_background", s.estimated_background);
+    check_finite(o, "summary false_positive_rate", s.false_positive_rate);
+    check_finite(o, "summary wall_time_s", s.wall_time_s);
+    for e in &s.estimated_sources {
+        for v in [e.x, e.y, e.intensity, e.var_x, e.var_y] {
+            check_finite(o, "summary estimated source", v);
+        }
+    }
+    for t in s.truth.iter().flatten() {
+        check_finite(o, "summary truth localized_fraction", t.localized_fraction);
+        if let Some(e) = t.error_m {
+            check_finite(o, "summary truth error_m", e);
+        }
+    }
+    out
+}
+
+/// Why a capped run stopped short: the unvisited cells, with the distance
+/// of their centres to the nearest wall (boundary or obstacle).
+fn cap_cause(s: &Scenario, r: &SurveyRun) -> String {
+    let cells = s.cells();
+    let unvisited: Vec<usize> = (0..cells.len())
+        .filter(|&k| r.visit_counts[k] < r.min_samples)
+        .collect();
+    let wall = |k: usize| {
+        let c = cells.centres()[k];
+        (0..s.region.obstacles().len())
+            .map(|i| s.region.dist_to_obstacle(i, c))
+            .fold(s.region.dist_to_boundary(c), f64::min)
+    };
+    let shown: Vec<String> = unvisited
+        .iter()
+        .take(4)
+        .map(|&k| {
+            let c = cells.centres()[k];
+            format!(
+                "cell {k} at ({:.1}, {:.1}) {} samples, {:.2} m from a wall",
+                c.x,
+                c.y,
+                r.visit_counts[k],
+                wall(k)
+            )
+        })
+        .collect();
+    format!(
+        "cap of {} iterations reached with {} of {} cells unvisited: {}",
+        r.iterations(),
+        unvisited.len(),
+        cells.len(),
+        shown.join("; ")
+    )
+}
+
+fn check_run(s: &Scenario, run: u64) -> Result<RunCheck, String> {
+    let opts = ActiveOptions {
+        seed: RunSeed {
+            seed: CAMPAIGN_SEED,
+            run,
+        },
+        no_sources: false,
+        start_vertex: None,
+    };
+    let planner = Box::new(ActivePlanner::from_params(&s.planner));
+    let r = run_active(s, &opts, planner, &mut NoObserver).map_err(|e| e.to_string())?;
+    let dt = s.detector.sample_period;
+    let outside_samples = r
+        .records
+        .iter()
+        .filter(|rec| !s.region.is_free(rec.pose.position()))
+        .count();
+    // The last record of a completed run has no step after it.
+    let stepped = if r.completed {
+        &r.records[..r.records.len() - 1]
+    } else {
+        &r.records[..]
+    };
+    let unsafe_paths = stepped
+        .iter()
+        .filter(|rec| {
+            rec.command.is_some_and(|c| {
+                !s.region
+                    .path_is_free(&arc_points(rec.pose, c.v, c.omega, dt, 0.01))
+            })
+        })
+        .count();
+    let positions: Vec<(f64, f64)> = s
+        .sources
+        .iter()
+        .map(|t| (t.position.x, t.position.y))
+        .collect();
+    let summary = Summary::of(&r, &s.name, &positions);
+    let end = if r.completed {
+        End::Completed
+    } else if r.capped {
+        End::Capped(cap_cause(s, &r))
+    } else {
+        End::Error("neither completed nor capped".into())
+    };
+    Ok(RunCheck {
+        run,
+        end,
+        iterations: r.iterations(),
+        outside_samples,
+        unsafe_steps: unsafe_paths + r.safety_violations,
+        non_finite: non_finite(&r, &summary),
+    })
+}
+
+/// Runs `runs` surveys, run `i` on the generated site of seed `i`.
+fn one_run(run: u64, particles: usize) -> RunCheck {
+    let failed = |end| RunCheck {
+        run,
+        end,
+        iterations: 0,
+        outside_samples: 0,
+        unsafe_steps: 0,
+        non_finite: Vec::new(),
+    };
+    let caught = catch_unwind(AssertUnwindSafe(|| {
+        let s = generate(run, &[format!("filter.particles={particles}")])
+            .map_err(|e| format!("generated site invalid: {e}"))?;
+        check_run(&s, run)
+    }));
+    match caught {
+        Ok(Ok(c)) => c,
+        Ok(Err(e)) => failed(End::Error(e)),
+        Err(p) => {
+            let msg = p
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_else(|| "a panic".into());
+            failed(End::Panicked(msg))
+        }
+    }
+}
+
+struct Tally {
+    runs: usize,
+    completed: usize,
+    capped: usize,
+    errors: usize,
+    panics: usize,
+    outside_samples: usize,
+    unsafe_steps: usize,
+    runs_with_non_finite: usize,
+    iterations: usize,
+}
+
+fn campaign(runs: u64, particles: usize) -> Tally {
+    let t0 = Instant::now();
+    // Quiet panics: each is counted and reported below.
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let checks: Vec<RunCheck> = (0..runs)
+        .into_par_iter()
+        .map(|run| one_run(run, particles))
+        .collect();
+    std::panic::set_hook(hook);
+    let mut t = Tally {
+        runs: checks.len(),
+        completed: 0,
+        capped: 0,
+        errors: 0,
+        panics: 0,
+        outside_samples: 0,
+        unsafe_steps: 0,
+        runs_with_non_finite: 0,
+        iterations: 0,
+    };
+    for c in &checks {
+        t.iterations += c.iterations;
+        t.outside_samples += c.outside_samples;
+        t.unsafe_steps += c.unsafe_steps;
+        if c.outside_samples > 0 || c.unsafe_steps > 0 {
+            eprintln!(
+                "run {}: {} samples outside the free region, {} unsafe steps",
+                c.run, c.outside_samples, c.unsafe_steps
+            );
+        }
+        if !c.non_finite.is_empty() {
+            t.runs_with_non_finite += 1;
+            eprintln!("run {}: non-finite {}", c.run, c.non_finite.join(", "));
+        }
+        match &c.end {
+            End::Completed => t.completed += 1,
+            End::Capped(cause) => {
+                t.capped += 1;
+                eprintln!("run {}: capped: {cause}", c.run);
+            }
+            End::Error(e) => {
+                t.errors += 1;
+                eprintln!("run {}: error: {e}", c.run);
+            }
+            End::Panicked(m) => {
+                t.panics += 1;
+                eprintln!("run {}: panic: {m}", c.run);
+            }
+        }
+    }
+    eprintln!(
+        "campaign: {} runs ({} iterations) in {:.1} s on {} threads: {} completed, {} capped, \
+         {} errors, {} panics, {} samples outside the free region, {} unsafe steps, \
+         {} runs with non-finite numbers",
+        t.runs,
+        t.iterations,
+        t0.elapsed().as_secs_f64(),
+        rayon::current_num_threads(),
+        t.completed,
+        t.capped,
+        t.errors,
+        t.panics,
+        t.outside_samples,
+        t.unsafe_steps,
+        t.runs_with_non_finite
+    );
+    t
+}
+
+fn assert_safe(t: &Tally) {
+    assert_eq!(t.panics, 0, "panics");
+    assert_eq!(t.errors, 0, "errors");
+    assert_eq!(t.outside_samples, 0, "samples outside the free region");
+    assert_eq!(t.unsafe_steps, 0, "unsafe steps");
+    assert_eq!(t.runs_with_non_finite, 0, "runs with non-finite numbers");
+    assert_eq!(t.completed + t.capped, t.runs, "every run ends");
+}
+
+#[test]
+fn fifty_runs() {
+    let t = campaign(50, 200);
+    assert_safe(&t);
+}
+
+#[test]
+#[ignore = "the full campaign: 10 000 runs, tens of minutes"]
+fn ten_thousand_runs() {
+    let runs = std::env::var("RADLOC_CAMPAIGN_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(10_000);
+    let t = campaign(runs, 300);
+    assert_safe(&t);
+}
