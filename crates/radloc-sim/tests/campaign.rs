@@ -17,7 +17,8 @@
 //! cargo test --release -p radloc-sim --test campaign -- --ignored --nocapture
 //! ```
 //!
-//! (10 000 runs; `RADLOC_CAMPAIGN_RUNS=N` for another count). The filter
+//! (10 000 runs; `RADLOC_CAMPAIGN_RUNS=N` for another count,
+//! `RADLOC_CAMPAIGN_ONLY=8980,9014` for the runs of those numbers). The filter
 //! runs with 300 particles for speed; the planner's safety rules do not
 //! depend on the particle count.
 
@@ -31,6 +32,11 @@ use rayon::prelude::*;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::time::Instant;
 
+/// A capped run counts as trapped when its last `TRAP_WINDOW` poses lie
+/// within `TRAP_RADIUS` (m) of their mean.
+const TRAP_WINDOW: usize = 100;
+const TRAP_RADIUS: f64 = 1.5;
+
 /// Seed of the surveys' randomness (the site of run `i` is generated from
 /// seed `i`).
 const CAMPAIGN_SEED: u64 = 2027;
@@ -39,8 +45,12 @@ const CAMPAIGN_SEED: u64 = 2027;
 #[derive(Debug)]
 enum End {
     Completed,
-    /// The iteration cap, with the cause.
-    Capped(String),
+    /// The iteration cap, with the cause; `trapped`: the robot stayed in
+    /// one spot (a loop of the planner).
+    Capped {
+        trapped: bool,
+        cause: String,
+    },
     /// The filter refused a step.
     Error(String),
     Panicked(String),
@@ -123,9 +133,12 @@ fn non_finite(r: &SurveyRun, s: &Summary) -> Vec<String> {
     out
 }
 
-/// Why a capped run stopped short: the unvisited cells, with the distance
-/// of their centres to the nearest wall (boundary or obstacle).
-fn cap_cause(s: &Scenario, r: &SurveyRun) -> String {
+/// Why a capped run stopped short: whether the robot was trapped (its
+/// last poses within 1.5 m of one another, and the period when they
+/// repeat exactly), the global planner's sub-goal, and the unvisited
+/// cells with the distance of their centres to the nearest wall (boundary
+/// or obstacle).
+fn cap_cause(s: &Scenario, r: &SurveyRun) -> (bool, String) {
     let cells = s.cells();
     let unvisited: Vec<usize> = (0..cells.len())
         .filter(|&k| r.visit_counts[k] < r.min_samples)
@@ -136,13 +149,68 @@ fn cap_cause(s: &Scenario, r: &SurveyRun) -> String {
             .map(|i| s.region.dist_to_obstacle(i, c))
             .fold(s.region.dist_to_boundary(c), f64::min)
     };
+    let n = r.records.len();
+    let tail = &r.records[n.saturating_sub(TRAP_WINDOW)..];
+    let (mx, my) = tail.iter().fold((0.0, 0.0), |(x, y), rec| {
+        (
+            x + rec.pose.x / tail.len() as f64,
+            y + rec.pose.y / tail.len() as f64,
+        )
+    });
+    let centre = radloc_core::math::Point::new(mx, my);
+    let spread = tail
+        .iter()
+        .map(|rec| rec.pose.position().dist(centre))
+        .fold(0.0, f64::max);
+    let trapped = tail.len() == TRAP_WINDOW && spread <= TRAP_RADIUS;
+    let last = &r.records[n - 1];
+    let period = (1..=TRAP_WINDOW / 2)
+        .find(|&p| (n - TRAP_WINDOW / 2..n).all(|i| r.records[i].pose == r.records[i - p].pose));
+    // The two walls nearest the trap (a narrow gap between them is the
+    // usual cause: the repulsion from both sides outweighs the pull of the
+    // steering point).
+    let mut walls: Vec<(f64, String)> = (0..s.region.obstacles().len())
+        .map(|i| {
+            (
+                s.region.dist_to_obstacle(i, centre),
+                format!("obstacle {i}"),
+            )
+        })
+        .collect();
+    walls.push((s.region.dist_to_boundary(centre), "the boundary".into()));
+    walls.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let near: Vec<String> = walls
+        .iter()
+        .take(2)
+        .map(|(d, w)| format!("{w} {d:.2} m"))
+        .collect();
+    let how = if trapped {
+        format!(
+            "trapped: the last {TRAP_WINDOW} poses within {spread:.2} m of ({mx:.2}, {my:.2}) \
+             (nearest walls: {}){}, {:?} mode, sub-goal {}",
+            near.join(", "),
+            period
+                .map(|p| format!(", repeating every {p} iterations"))
+                .unwrap_or_default(),
+            last.mode,
+            last.subgoal
+                .map(|k| format!(
+                    "cell {k} at ({:.2}, {:.2})",
+                    cells.centres()[k].x,
+                    cells.centres()[k].y
+                ))
+                .unwrap_or_else(|| "none".into())
+        )
+    } else {
+        format!("moving: the last {TRAP_WINDOW} poses spread over {spread:.2} m")
+    };
     let shown: Vec<String> = unvisited
         .iter()
-        .take(4)
+        .take(3)
         .map(|&k| {
             let c = cells.centres()[k];
             format!(
-                "cell {k} at ({:.1}, {:.1}) {} samples, {:.2} m from a wall",
+                "cell {k} at ({:.2}, {:.2}) {} samples, {:.2} m from a wall",
                 c.x,
                 c.y,
                 r.visit_counts[k],
@@ -150,12 +218,15 @@ fn cap_cause(s: &Scenario, r: &SurveyRun) -> String {
             )
         })
         .collect();
-    format!(
-        "cap of {} iterations reached with {} of {} cells unvisited: {}",
-        r.iterations(),
-        unvisited.len(),
-        cells.len(),
-        shown.join("; ")
+    (
+        trapped,
+        format!(
+            "cap of {} iterations reached with {} of {} cells unvisited; {how}; unvisited: {}",
+            r.iterations(),
+            unvisited.len(),
+            cells.len(),
+            shown.join("; ")
+        ),
     )
 }
 
@@ -200,7 +271,8 @@ fn check_run(s: &Scenario, run: u64) -> Result<RunCheck, String> {
     let end = if r.completed {
         End::Completed
     } else if r.capped {
-        End::Capped(cap_cause(s, &r))
+        let (trapped, cause) = cap_cause(s, &r);
+        End::Capped { trapped, cause }
     } else {
         End::Error("neither completed nor capped".into())
     };
@@ -247,6 +319,8 @@ struct Tally {
     runs: usize,
     completed: usize,
     capped: usize,
+    /// Capped runs whose robot was trapped in one spot.
+    trapped: usize,
     errors: usize,
     panics: usize,
     outside_samples: usize,
@@ -255,20 +329,21 @@ struct Tally {
     iterations: usize,
 }
 
-fn campaign(runs: u64, particles: usize) -> Tally {
+fn campaign(runs: &[u64], particles: usize) -> Tally {
     let t0 = Instant::now();
     // Quiet panics: each is counted and reported below.
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
-    let checks: Vec<RunCheck> = (0..runs)
-        .into_par_iter()
-        .map(|run| one_run(run, particles))
+    let checks: Vec<RunCheck> = runs
+        .par_iter()
+        .map(|&run| one_run(run, particles))
         .collect();
     std::panic::set_hook(hook);
     let mut t = Tally {
         runs: checks.len(),
         completed: 0,
         capped: 0,
+        trapped: 0,
         errors: 0,
         panics: 0,
         outside_samples: 0,
@@ -292,8 +367,9 @@ fn campaign(runs: u64, particles: usize) -> Tally {
         }
         match &c.end {
             End::Completed => t.completed += 1,
-            End::Capped(cause) => {
+            End::Capped { trapped, cause } => {
                 t.capped += 1;
+                t.trapped += usize::from(*trapped);
                 eprintln!("run {}: capped: {cause}", c.run);
             }
             End::Error(e) => {
@@ -307,7 +383,7 @@ fn campaign(runs: u64, particles: usize) -> Tally {
         }
     }
     eprintln!(
-        "campaign: {} runs ({} iterations) in {:.1} s on {} threads: {} completed, {} capped, \
+        "campaign: {} runs ({} iterations) in {:.1} s on {} threads: {} completed, {} capped ({} of them trapped), \
          {} errors, {} panics, {} samples outside the free region, {} unsafe steps, \
          {} runs with non-finite numbers",
         t.runs,
@@ -316,6 +392,7 @@ fn campaign(runs: u64, particles: usize) -> Tally {
         rayon::current_num_threads(),
         t.completed,
         t.capped,
+        t.trapped,
         t.errors,
         t.panics,
         t.outside_samples,
@@ -336,17 +413,23 @@ fn assert_safe(t: &Tally) {
 
 #[test]
 fn fifty_runs() {
-    let t = campaign(50, 200);
+    let runs: Vec<u64> = (0..50).collect();
+    let t = campaign(&runs, 200);
     assert_safe(&t);
 }
 
 #[test]
 #[ignore = "the full campaign: 10 000 runs, tens of minutes"]
 fn ten_thousand_runs() {
-    let runs = std::env::var("RADLOC_CAMPAIGN_RUNS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(10_000);
-    let t = campaign(runs, 300);
+    let var = |name: &str| std::env::var(name).ok();
+    let runs: Vec<u64> = match (var("RADLOC_CAMPAIGN_ONLY"), var("RADLOC_CAMPAIGN_RUNS")) {
+        (Some(only), _) => only
+            .split(',')
+            .map(|r| r.trim().parse().expect("RADLOC_CAMPAIGN_ONLY: run numbers"))
+            .collect(),
+        (None, Some(n)) => (0..n.parse().expect("RADLOC_CAMPAIGN_RUNS: a count")).collect(),
+        (None, None) => (0..10_000).collect(),
+    };
+    let t = campaign(&runs, 300);
     assert_safe(&t);
 }
