@@ -299,9 +299,10 @@ fn scenario_generate_prints_a_valid_site() {
         radloc(&["scenario", "generate", "--seed", "12"]).stdout,
         text.as_bytes()
     );
-    let out = radloc(&["scenario", "generate"]);
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--seed"));
+    fails_with(
+        &radloc(&["scenario", "generate"]),
+        &["required", "--seed <SEED>"],
+    );
     fails_with(
         &radloc(&[
             "scenario",

@@ -68,7 +68,7 @@ fn man_page_printed_and_one_page_per_command_written() {
     let listed: Vec<PathBuf> = listed.lines().map(PathBuf::from).collect();
     let mut want: Vec<PathBuf> = std::iter::once("radloc".to_string())
         .chain(COMMANDS.iter().map(|c| format!("radloc-{c}")))
-        .chain(["radloc-study-merge".to_string()])
+        .chain(["radloc-study-merge", "radloc-scenario-generate"].map(String::from))
         .map(|n| dir.join(format!("{n}.1")))
         .collect();
     want.sort();

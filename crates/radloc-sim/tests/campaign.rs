@@ -11,7 +11,7 @@
 //! * the end: completed (every free cell visited) or capped, and then the
 //!   cause (which cells stayed unvisited, and how close to a wall).
 //!
-//! `fifty_runs` is part of the test suite; the full campaign is
+//! `hundred_runs` is part of the test suite; the full campaign is
 //!
 //! ```text
 //! cargo test --release -p radloc-sim --test campaign -- --ignored --nocapture
@@ -409,11 +409,20 @@ fn assert_safe(t: &Tally) {
     assert_eq!(t.unsafe_steps, 0, "unsafe steps");
     assert_eq!(t.runs_with_non_finite, 0, "runs with non-finite numbers");
     assert_eq!(t.completed + t.capped, t.runs, "every run ends");
+    // Capped runs are reported with their cause, not failures; but more
+    // than 5 % of them (about 1 % in the full campaign) is a regression of
+    // the planner.
+    assert!(
+        t.capped * 20 <= t.runs,
+        "{} of {} runs capped",
+        t.capped,
+        t.runs
+    );
 }
 
 #[test]
-fn fifty_runs() {
-    let runs: Vec<u64> = (0..50).collect();
+fn hundred_runs() {
+    let runs: Vec<u64> = (0..100).collect();
     let t = campaign(&runs, 200);
     assert_safe(&t);
 }
