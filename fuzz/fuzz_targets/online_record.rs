@@ -1,5 +1,5 @@
 //! Records of `radloc online --record`: reading, the measurements that
-//! `radloc localize` takes from them, and the replay of `--resume` (with
+//! `radloc localize` takes from them (screened by the session's gate), and the replay of `--resume` (with
 //! the header made to match the small site, so that every record that
 //! parses is replayed).
 
@@ -7,7 +7,8 @@
 
 use libfuzzer_sys::fuzz_target;
 use radloc_fuzz::{SEED, scratch_dir, site};
-use radloc_online::record::{read_record, read_record_measurements, replay};
+use radloc_online::read_input;
+use radloc_online::record::{read_record, replay};
 use radloc_online::session::Session;
 use radloc_planner::active::ActivePlanner;
 
@@ -18,9 +19,11 @@ fuzz_target!(|data: &[u8]| {
     let path = scratch_dir().join("record.jsonl");
     std::fs::write(&path, data).expect("the scratch file is writable");
     let s = site();
-    if let Ok(ms) = read_record_measurements(&path, &s.region) {
+    if let Ok(input) = read_input(&path, s, Some(SEED)) {
+        let ms = &input.measurements;
         assert!(!ms.is_empty());
-        for m in &ms {
+        assert_eq!(input.summary.used, ms.len());
+        for m in ms {
             assert!(s.region.is_free(m.position()), "a used measurement is free");
         }
     }
