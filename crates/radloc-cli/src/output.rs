@@ -113,7 +113,44 @@ pub fn print_summary(s: &Summary) -> Result<()> {
         C(s.estimated_background),
         s.estimated_sources.len()
     );
-    for (k, e) in s.estimated_sources.iter().enumerate() {
+    if let Some(r) = &s.refined {
+        outln!(
+            "refined    batch fit of {} readings: background {:.0} ± {:.0} cps, log-likelihood {:.1}, white noise {:.0} cps, a source must gain {:.1} nats",
+            r.measurements,
+            r.background,
+            r.background_sd,
+            r.log_likelihood,
+            r.white_noise_sd,
+            r.threshold
+        );
+        for (k, e) in r.sources.iter().enumerate() {
+            outln!(
+                "  #{:<2} ({:6.2} ± {:.2}, {:6.2} ± {:.2}) m  {:>8.0} ± {:.0} cps at 1 m  gain {:.0} nats  {}",
+                k + 1,
+                e.x,
+                e.sd_x,
+                e.y,
+                e.sd_y,
+                e.intensity,
+                e.sd_intensity,
+                e.gain,
+                if e.valid { "valid" } else { "not valid" }
+            );
+        }
+    }
+    if let Some(f) = &s.filter_estimate {
+        outln!(
+            "filter     the particle filter's own final estimate: E[r] = {:.3}, background {:.0} cps",
+            f.expected_source_count,
+            f.background
+        );
+    }
+    let filter_sources = if s.refined.is_some() {
+        &[][..]
+    } else {
+        &s.estimated_sources[..]
+    };
+    for (k, e) in filter_sources.iter().enumerate() {
         outln!(
             "  #{:<2} ({:6.2}, {:6.2}) m  {:>8.0} cps at 1 m  var ({:.3}, {:.3}) m²  {}",
             k + 1,

@@ -70,6 +70,7 @@ pub struct Session {
     seed: u64,
     header: Header,
     scenario_name: String,
+    scenario: Scenario,
     truth: Vec<Point>,
     truth_labels: Vec<String>,
     cap: usize,
@@ -102,6 +103,7 @@ impl Session {
             seed,
             header: Header::new(seed, scenario),
             scenario_name: scenario.name.clone(),
+            scenario: scenario.clone(),
             truth: scenario.sources.iter().map(|s| s.position).collect(),
             truth_labels: scenario.sources.iter().map(|s| s.label.clone()).collect(),
             cap: iteration_cap(scenario),
@@ -364,6 +366,15 @@ impl Session {
     /// vertex: the robot chose where to start).
     pub fn survey_run(&self) -> SurveyRun {
         let visits = self.engine.visits();
+        let mut scores = self.scores.clone();
+        let last = (!self.records.is_empty()).then(|| self.engine.filter().peek_estimate());
+        let (refined, end) = radloc_sim::survey::end_of_survey(
+            &self.scenario,
+            &self.measurements,
+            last.as_ref(),
+            &mut scores,
+            false,
+        );
         SurveyRun {
             planner: PlannerKind::Active,
             seed: self.seed,
@@ -372,7 +383,7 @@ impl Session {
             no_sources: false,
             records: self.records.clone(),
             measurements: self.measurements.clone(),
-            scores: self.scores.clone(),
+            scores,
             capped: self.capped(),
             completed: self.completed(),
             visit_counts: visits.counts().to_vec(),
@@ -380,6 +391,8 @@ impl Session {
             count_fallbacks: self.engine.filter().count_fallbacks(),
             safety_violations: self.violations,
             truth_labels: self.truth_labels.clone(),
+            refined,
+            end,
             wall_time_s: self.started.elapsed().as_secs_f64(),
         }
     }

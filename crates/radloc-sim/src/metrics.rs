@@ -101,6 +101,13 @@ pub struct RunMetrics {
     /// False positives and duplicates at the final iteration.
     pub final_false_positives: usize,
     pub final_duplicates: usize,
+    /// Per true source: relative intensity error of the final estimate,
+    /// when localized at the end.
+    #[serde(default)]
+    pub final_intensity_rel_errors: Vec<Option<Real>>,
+    /// Final estimated − true mean background (cps).
+    #[serde(default)]
+    pub final_background_error: Option<Real>,
 }
 
 /// Folds per-iteration scores (iteration 1 first) into run metrics.
@@ -146,6 +153,8 @@ pub fn run_metrics(labels: &[String], scores: &[IterationScore]) -> RunMetrics {
         final_false_positives: scores.last().map(|s| s.false_positives).unwrap_or(0),
         final_duplicates: scores.last().map(|s| s.duplicates).unwrap_or(0),
         sources,
+        final_intensity_rel_errors: Vec::new(),
+        final_background_error: None,
     }
 }
 

@@ -348,7 +348,16 @@ pub struct SourceStats {
     pub error_m: Option<MeanSd>,
     /// Mean ± sd of the final-iteration error over the runs localized at the end.
     pub final_error_m: Option<MeanSd>,
+    /// % of all runs whose final estimate's intensity is within
+    /// [`INTENSITY_TOLERANCE`] of the truth.
+    #[serde(default)]
+    pub intensity_within_pct: Real,
 }
+
+/// Relative intensity error under which a final intensity counts as right.
+pub const INTENSITY_TOLERANCE: Real = 0.15;
+/// Background error (cps) under which a final background counts as right.
+pub const BACKGROUND_TOLERANCE: Real = 40.0;
 
 /// Table 2 figures of one series.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -370,6 +379,13 @@ pub struct SeriesStats {
     pub runs_localizing_all: usize,
     /// E\[r\] at the final iteration.
     pub final_expected_count: Option<MeanSd>,
+    /// % of runs whose final background is within [`BACKGROUND_TOLERANCE`]
+    /// of the site's mean.
+    #[serde(default)]
+    pub background_within_pct: Real,
+    /// Final false positives summed over the runs.
+    #[serde(default)]
+    pub final_false_positives: usize,
 }
 
 /// Aggregates the records of one series (in job order).
@@ -421,6 +437,17 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
                         .filter_map(|s| s.final_error_m)
                         .collect::<Vec<_>>(),
                 ),
+                intensity_within_pct: pct(records
+                    .iter()
+                    .filter(|r| {
+                        r.metrics
+                            .final_intensity_rel_errors
+                            .get(j)
+                            .copied()
+                            .flatten()
+                            .is_some_and(|e| e.abs() <= INTENSITY_TOLERANCE)
+                    })
+                    .count()),
             }
         })
         .collect();
@@ -458,6 +485,18 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
                 .map(|r| r.final_expected_count)
                 .collect::<Vec<_>>(),
         ),
+        background_within_pct: pct(records
+            .iter()
+            .filter(|r| {
+                r.metrics
+                    .final_background_error
+                    .is_some_and(|e| e.abs() <= BACKGROUND_TOLERANCE)
+            })
+            .count()),
+        final_false_positives: records
+            .iter()
+            .map(|r| r.metrics.final_false_positives)
+            .sum(),
     }
 }
 

@@ -2,7 +2,7 @@
 
 use crate::survey::SurveyRun;
 use radloc_core::math::Real;
-use radloc_filter::EstimatedSource;
+use radloc_filter::{EstimatedSource, Refined};
 use serde::{Deserialize, Serialize};
 
 /// One true source scored at the final iteration.
@@ -21,6 +21,33 @@ pub struct TruthSummary {
 }
 
 /// Iterations per planner mode.
+/// The particle filter's final estimate.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FilterEstimate {
+    pub expected_source_count: Real,
+    pub background: Real,
+    pub sources: Vec<EstimatedSource>,
+}
+
+fn paper_method() -> String {
+    "paper".into()
+}
+
+/// The refined sources in the filter estimate's shape (variances = sd²).
+pub fn refined_as_estimated(r: &Refined) -> Vec<EstimatedSource> {
+    r.sources
+        .iter()
+        .map(|s| EstimatedSource {
+            x: s.x,
+            y: s.y,
+            intensity: s.intensity,
+            var_x: s.sd_x * s.sd_x,
+            var_y: s.sd_y * s.sd_y,
+            valid: s.valid,
+        })
+        .collect()
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ModeCount {
     pub mode: String,
@@ -41,6 +68,17 @@ pub struct Summary {
     pub expected_source_count: Real,
     pub estimated_background: Real,
     pub estimated_sources: Vec<EstimatedSource>,
+    /// "paper" (the particle filter's final estimate) or "refined" (the
+    /// batch fit of every measurement; `estimated_sources` and
+    /// `estimated_background` are then the refined ones).
+    #[serde(default = "paper_method")]
+    pub method: String,
+    /// The refinement with uncertainties (`method = "refined"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined: Option<Refined>,
+    /// The particle filter's own final estimate when it is not the one above.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter_estimate: Option<FilterEstimate>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<Vec<TruthSummary>>,
     /// False positives at the final iteration.
@@ -132,8 +170,25 @@ impl Summary {
             start_vertex: run.start_vertex,
             no_sources: run.no_sources,
             expected_source_count: last.map(|r| r.expected_count).unwrap_or(0.0),
-            estimated_background: last.map(|r| r.background).unwrap_or(0.0),
-            estimated_sources: last.map(|r| r.sources.clone()).unwrap_or_default(),
+            estimated_background: match &run.refined {
+                Some(r) => r.background,
+                None => last.map(|r| r.background).unwrap_or(0.0),
+            },
+            estimated_sources: match &run.refined {
+                Some(r) => refined_as_estimated(r),
+                None => last.map(|r| r.sources.clone()).unwrap_or_default(),
+            },
+            method: if run.refined.is_some() {
+                "refined".into()
+            } else {
+                paper_method()
+            },
+            refined: run.refined.clone(),
+            filter_estimate: run.refined.as_ref().and(last).map(|r| FilterEstimate {
+                expected_source_count: r.expected_count,
+                background: r.background,
+                sources: r.sources.clone(),
+            }),
             truth,
             false_positives: m.final_false_positives,
             duplicates: m.final_duplicates,

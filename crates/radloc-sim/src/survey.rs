@@ -9,9 +9,11 @@ use crate::metrics::{
 use crate::site::SimulatedSite;
 use radloc_core::math::{Point, Pose, Real};
 use radloc_core::measurement::Measurement;
+use radloc_core::physics::Source;
 use radloc_core::rng::{RadRng, Stream, stream_rng};
+use radloc_core::scenario::FilterMethod;
 use radloc_core::scenario::{Scenario, StartSpec};
-use radloc_filter::{EstimatedSource, FilterError};
+use radloc_filter::{Estimate, EstimatedSource, FilterError, RefineConfig, Refined, refine};
 use radloc_planner::kinematics::{arc, arc_points};
 use radloc_planner::systematic::systematic_samples;
 use radloc_planner::{Command, Mode, Planner, Visits};
@@ -114,7 +116,120 @@ pub struct SurveyRun {
     /// Steps whose path left the free region (must be 0).
     pub safety_violations: usize,
     pub truth_labels: Vec<String>,
+    /// The final refinement (`filter.method = "refined"`).
+    #[serde(default)]
+    pub refined: Option<Refined>,
+    /// How the final estimate compares with the truth.
+    #[serde(default)]
+    pub end: EndScore,
     pub wall_time_s: Real,
+}
+
+/// The final estimate against the truth: intensities and background.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EndScore {
+    /// Per true source: (estimated − true) / true intensity of the nearest
+    /// valid hypothesis, when localized at the end.
+    pub intensity_rel_errors: Vec<Option<Real>>,
+    /// Estimated − true mean background (cps).
+    pub background_error: Real,
+}
+
+/// The final estimate as points, intensities and a background.
+struct FinalEstimate {
+    valid: Vec<(Point, Real)>,
+    background: Real,
+}
+
+impl FinalEstimate {
+    fn of(estimate: &Estimate, refined: Option<&Refined>) -> Self {
+        match refined {
+            Some(r) => Self {
+                valid: r
+                    .valid_sources()
+                    .map(|s| (Point::new(s.x, s.y), s.intensity))
+                    .collect(),
+                background: r.background,
+            },
+            None => Self {
+                valid: estimate
+                    .valid_sources()
+                    .map(|s| (Point::new(s.x, s.y), s.intensity))
+                    .collect(),
+                background: estimate.background,
+            },
+        }
+    }
+}
+
+/// The end of a survey: the refinement when `filter.method` asks for it
+/// (replacing the final iteration's score by the refined estimate's), and
+/// the final estimate's intensities and background against the truth.
+pub fn end_of_survey(
+    scenario: &Scenario,
+    measurements: &[Measurement],
+    last: Option<&Estimate>,
+    scores: &mut [IterationScore],
+    no_sources: bool,
+) -> (Option<Refined>, EndScore) {
+    let Some(last) = last else {
+        return (None, EndScore::default());
+    };
+    let refined = match scenario.filter.method {
+        FilterMethod::Paper => None,
+        FilterMethod::Refined => {
+            let starts: Vec<Source> = last
+                .sources
+                .iter()
+                .map(|s| Source {
+                    x: s.x,
+                    y: s.y,
+                    intensity: s.intensity,
+                })
+                .collect();
+            refine(
+                &RefineConfig::from_scenario(scenario),
+                measurements,
+                last.background,
+                &starts,
+            )
+        }
+    };
+    let fin = FinalEstimate::of(last, refined.as_ref());
+    let truth = truth_points(scenario, no_sources);
+    if refined.is_some()
+        && let Some(s) = scores.last_mut()
+    {
+        let pts: Vec<Point> = fin.valid.iter().map(|v| v.0).collect();
+        *s = score_iteration(&pts, &truth, LOCALIZATION_RADIUS);
+    }
+    let intensity_rel_errors = if no_sources {
+        Vec::new()
+    } else {
+        scenario
+            .sources
+            .iter()
+            .map(|t| {
+                fin.valid
+                    .iter()
+                    .filter(|(p, _)| p.dist(t.position) <= LOCALIZATION_RADIUS)
+                    .min_by(|a, b| a.0.dist(t.position).total_cmp(&b.0.dist(t.position)))
+                    .map(|(_, i)| (i - t.intensity) / t.intensity)
+            })
+            .collect()
+    };
+    let true_bg = if no_sources {
+        scenario.background.no_source_mean
+    } else {
+        scenario.background.rate
+    };
+    (
+        refined,
+        EndScore {
+            intensity_rel_errors,
+            background_error: fin.background - true_bg,
+        },
+    )
 }
 
 impl SurveyRun {
@@ -123,7 +238,10 @@ impl SurveyRun {
     }
 
     pub fn metrics(&self) -> RunMetrics {
-        run_metrics(&self.truth_labels, &self.scores)
+        let mut m = run_metrics(&self.truth_labels, &self.scores);
+        m.final_intensity_rel_errors = self.end.intensity_rel_errors.clone();
+        m.final_background_error = (!self.records.is_empty()).then_some(self.end.background_error);
+        m
     }
 
     /// Iterations per planner mode.
@@ -270,6 +388,7 @@ pub fn run_active(
     let mut trajectory = Vec::new();
     let mut violations = 0;
     let mut completed = false;
+    let mut last_estimate = None;
     for it in 0..cap {
         let cps = site.reading(pose.position(), &mut noise);
         let z = Measurement {
@@ -292,6 +411,7 @@ pub fn run_active(
         });
         records.push(rec);
         measurements.push(z);
+        last_estimate = Some(o.estimate);
         if o.all_visited {
             completed = true;
             break;
@@ -303,6 +423,13 @@ pub fn run_active(
         }
         pose = arc(pose, d.command.v, d.command.omega, dt);
     }
+    let (refined, end) = end_of_survey(
+        scenario,
+        &measurements,
+        last_estimate.as_ref(),
+        &mut scores,
+        opts.no_sources,
+    );
     Ok(SurveyRun {
         planner: PlannerKind::Active,
         seed: opts.seed.seed,
@@ -319,6 +446,8 @@ pub fn run_active(
         count_fallbacks: engine.filter().count_fallbacks(),
         safety_violations: violations,
         truth_labels: truth_labels(scenario, opts.no_sources),
+        refined,
+        end,
         wall_time_s: t0.elapsed().as_secs_f64(),
     })
 }
@@ -386,6 +515,7 @@ pub fn replay(
     let mut records = Vec::new();
     let mut scores = Vec::new();
     let mut trajectory = Vec::new();
+    let mut last_estimate = None;
     for (k, z) in measurements.iter().enumerate() {
         let pose = Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
         let o = engine.step(z, pose)?;
@@ -400,7 +530,15 @@ pub fn replay(
             last: k + 1 == measurements.len(),
         });
         records.push(rec);
+        last_estimate = Some(o.estimate);
     }
+    let (refined, end) = end_of_survey(
+        scenario,
+        measurements,
+        last_estimate.as_ref(),
+        &mut scores,
+        no_sources,
+    );
     let visits: &Visits = engine.visits();
     Ok(SurveyRun {
         planner: kind,
@@ -418,6 +556,8 @@ pub fn replay(
         count_fallbacks: engine.filter().count_fallbacks(),
         safety_violations: 0,
         truth_labels: truth_labels(scenario, no_sources),
+        refined,
+        end,
         wall_time_s: t0.elapsed().as_secs_f64(),
     })
 }

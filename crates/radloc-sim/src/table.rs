@@ -207,7 +207,36 @@ pub fn render_table(stats: &[SeriesStats], with_paper: bool, title: &str) -> Str
             "Localization error (m)",
             col(&|s| ms(&s.sources[j].error_m, 2), &*paper(3)),
         );
+        row(
+            &mut out,
+            "",
+            "Error at the end (m)",
+            col(&|s| ms(&s.sources[j].final_error_m, 2), &|_| "–".into()),
+        );
+        row(
+            &mut out,
+            "",
+            "Intensity at the end within 15 % (% of all runs)",
+            col(
+                &|s| format!("{:.1}", s.sources[j].intensity_within_pct),
+                &|_| "–".into(),
+            ),
+        );
     }
+    row(
+        &mut out,
+        "Background at the end within ±40 cps (% of runs)",
+        "",
+        col(&|s| format!("{:.1}", s.background_within_pct), &|_| {
+            "–".into()
+        }),
+    );
+    row(
+        &mut out,
+        "False positives at the end (sum over runs)",
+        "",
+        col(&|s| s.final_false_positives.to_string(), &|_| "–".into()),
+    );
     row(
         &mut out,
         "Iterations to localize all sources",
@@ -261,6 +290,12 @@ pub fn render_table(stats: &[SeriesStats], with_paper: bool, title: &str) -> Str
             cn(&|s| format!("{:.1}", s.false_positive_rate_pct), &|p| {
                 p.no_source_fp.into()
             }),
+        );
+        row(
+            &mut out,
+            "",
+            "False positives at the end (sum over runs)",
+            cn(&|s| s.final_false_positives.to_string(), &|_| "–".into()),
         );
         row(
             &mut out,

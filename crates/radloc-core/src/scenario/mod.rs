@@ -147,6 +147,17 @@ pub enum BirthProposal {
     DeadTimeAware,
 }
 
+/// Which localization method makes the final estimate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FilterMethod {
+    /// The paper's particle filter alone.
+    Paper,
+    /// The paper's filter, then a batch maximum-likelihood fit of every
+    /// measurement at the end (radloc_filter::refine).
+    Refined,
+}
+
 /// The particle filter's parameters (paper Table 1).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct FilterParams {
@@ -164,6 +175,12 @@ pub struct FilterParams {
     pub birth_sigma: Real,
     pub birth_proposal: BirthProposal,
     pub valid_variance: Real,
+    pub method: FilterMethod,
+    /// σ_f (cps) and ℓ (m) of the background field the refinement allows.
+    pub background_variation: Real,
+    pub background_length: Real,
+    /// Least gain (nats) of a source the refinement keeps.
+    pub refine_min_gain: Real,
 }
 
 /// Entropy rescaling of the local planner (algorithm.md §5.4).
@@ -881,6 +898,21 @@ impl Scenario {
                 }
             },
             valid_variance: positive("filter.valid_variance", f.valid_variance)?,
+            method: match f.method.as_str() {
+                "paper" => FilterMethod::Paper,
+                "refined" => FilterMethod::Refined,
+                o => {
+                    return Err(invalid(format!(
+                        "filter.method must be \"paper\" or \"refined\", got {o:?}"
+                    )));
+                }
+            },
+            background_variation: non_negative(
+                "filter.background_variation",
+                f.background_variation,
+            )?,
+            background_length: positive("filter.background_length", f.background_length)?,
+            refine_min_gain: non_negative("filter.refine_min_gain", f.refine_min_gain)?,
         };
 
         let p = &raw.planner;

@@ -197,6 +197,15 @@ pub struct RawFilter {
     pub birth_proposal: String,
     /// Variance (m²) under which a hypothesis is valid, in both axes.
     pub valid_variance: f64,
+    /// "paper": the paper's filter alone; "refined": the paper's filter,
+    /// then a batch fit of every measurement at the end of the survey.
+    pub method: String,
+    /// σ_f (cps): the smooth background variation the refinement allows.
+    pub background_variation: f64,
+    /// ℓ (m): its correlation length.
+    pub background_length: f64,
+    /// Least gain (nats) of a source the refinement keeps.
+    pub refine_min_gain: f64,
 }
 
 impl Default for RawFilter {
@@ -216,6 +225,10 @@ impl Default for RawFilter {
             birth_sigma: 2.0,
             birth_proposal: "measured".into(),
             valid_variance: 1.5,
+            method: "paper".into(),
+            background_variation: 65.0,
+            background_length: 3.0,
+            refine_min_gain: 12.0,
         }
     }
 }

@@ -1,0 +1,786 @@
+//! The final refinement (beyond the paper): a batch maximum-likelihood fit
+//! of sources and background over every measurement of a survey, started
+//! from the particle filter's hypotheses, with the number of sources decided
+//! by the data and uncertainties from the curvature of the likelihood.
+//!
+//! The particle filter of the paper weighs each reading once, with a
+//! tempered kernel (κ = 225), and forgets what its resampling throws away.
+//! At the end of a survey every measurement is still at hand, so the
+//! estimate a survey team gets can be the one the whole record supports:
+//!
+//! * **Likelihood.** Each reading ν_i (cps over Δt) is normal about the
+//!   detected rate μ_i = λ_i e^(−τλ_i) with the paralyzable counter's
+//!   variance over Δt plus a white over-dispersion σ_w² estimated from the
+//!   data ([`white_noise_variance`]): V_i = Var[N | λ_i] / Δt² + σ_w².
+//! * **Background.** λ_i = b₀ + f(x_i) + Σ_j I_j / (d_ij² + D²). The site's
+//!   smooth background variation f is a Gaussian field of standard deviation
+//!   σ_f and correlation length ℓ, represented by Gaussian bumps of width
+//!   ℓ/√2 on a grid with independent N(0, σ_β²) weights (a low-rank Gaussian
+//!   process; σ_β² = σ_f² h² / (π w²) for grid spacing h and width w). With
+//!   it a hill of the terrain is not mistaken for a source.
+//! * **Fit.** Levenberg-Marquardt on the penalised negative log-likelihood
+//!   with the variances held at the current iterate (iteratively reweighted
+//!   least squares), source intensities as logarithms (positive), positions
+//!   kept inside the outer boundary.
+//! * **Model selection.** From the filter's hypotheses, sources are removed
+//!   while the weakest one's removal costs less than the threshold, and
+//!   added at the best position of a scan of the site (the score of one more
+//!   source against the residuals) while the refit gains more than it. The
+//!   threshold is the Bayesian information criterion's 3/2 ln n nats per
+//!   source (three parameters), n the number of readings, floored at
+//!   `min_gain` nats to keep the false alarms of a scan over the whole site
+//!   rare.
+//! * **Uncertainty.** The inverse Gauss-Newton Hessian at the optimum gives
+//!   the standard deviations of every position, intensity and b₀.
+//!
+//! References: Schwarz, "Estimating the dimension of a model", Ann. Stat. 6
+//! (1978); Rasmussen & Williams, *Gaussian Processes for Machine Learning*
+//! (2006), §2; Nocedal & Wright, *Numerical Optimization* (2006), §10.3;
+//! Knoll, *Radiation Detection and Measurement* (2010), §4.VII.
+
+use nalgebra::{DMatrix, DVector};
+use radloc_core::Region;
+use radloc_core::math::{Point, Real};
+use radloc_core::measurement::Measurement;
+use radloc_core::physics::{LN_2PI, Source, paralyzable_count_variance};
+use serde::{Deserialize, Serialize};
+
+/// Largest number of background bumps; a larger site gets a coarser grid.
+pub const MAX_BASIS: usize = 800;
+
+/// Bumps are cut off beyond this many widths (e^(−4.5) ≈ 1 %).
+const BASIS_CUTOFF: Real = 3.0;
+
+/// What the refinement needs to know.
+#[derive(Debug, Clone)]
+pub struct RefineConfig {
+    /// Detector height D (m).
+    pub height: Real,
+    /// Dead time τ (s).
+    pub dead_time: Real,
+    /// Sample period Δt (s).
+    pub sample_period: Real,
+    /// σ_f (cps): standard deviation of the smooth background variation;
+    /// 0 for a constant background.
+    pub background_variation: Real,
+    /// ℓ (m): its correlation length.
+    pub background_length: Real,
+    /// Most sources a model may hold.
+    pub max_sources: usize,
+    /// Floor of the gain (nats) a source must bring to be kept.
+    pub min_gain: Real,
+    /// A hypothesis is valid when both position variances are below this (m²).
+    pub valid_variance: Real,
+    pub region: Region,
+}
+
+impl RefineConfig {
+    /// The refinement's settings for a scenario (detector, region and the
+    /// `filter.background_*`, `filter.refine_min_gain`, `filter.max_sources`
+    /// and `filter.valid_variance` keys).
+    pub fn from_scenario(s: &radloc_core::scenario::Scenario) -> Self {
+        Self {
+            height: s.detector.height,
+            dead_time: s.detector.dead_time,
+            sample_period: s.detector.sample_period,
+            background_variation: s.filter.background_variation,
+            background_length: s.filter.background_length,
+            max_sources: s.filter.max_sources,
+            min_gain: s.filter.refine_min_gain,
+            valid_variance: s.filter.valid_variance,
+            region: s.region.clone(),
+        }
+    }
+}
+
+/// One refined source.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RefinedSource {
+    pub x: Real,
+    pub y: Real,
+    /// Count rate at 1 m (cps).
+    pub intensity: Real,
+    /// Standard deviations (m, m, cps).
+    pub sd_x: Real,
+    pub sd_y: Real,
+    pub sd_intensity: Real,
+    /// How much worse (nats) the best model without this source fits.
+    pub gain: Real,
+    /// Both position variances below the validity threshold.
+    pub valid: bool,
+}
+
+/// The refined estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Refined {
+    pub sources: Vec<RefinedSource>,
+    /// Mean background b₀ (cps) and its standard deviation.
+    pub background: Real,
+    pub background_sd: Real,
+    /// Log-likelihood of the readings at the optimum (nats).
+    pub log_likelihood: Real,
+    /// The white over-dispersion σ_w (cps) estimated from the data.
+    pub white_noise_sd: Real,
+    /// The gain (nats) a source had to bring.
+    pub threshold: Real,
+    /// Readings used.
+    pub measurements: usize,
+    /// Background bumps in the model.
+    pub basis_functions: usize,
+}
+
+impl Refined {
+    pub fn valid_sources(&self) -> impl Iterator<Item = &RefinedSource> {
+        self.sources.iter().filter(|s| s.valid)
+    }
+}
+
+/// Variance (cps²) of a reading over `dt` for true rate `rate`: the
+/// paralyzable counter's count variance over Δt², plus `white_var`.
+pub fn reading_variance(rate: Real, tau: Real, dt: Real, white_var: Real) -> Real {
+    (paralyzable_count_variance(rate.max(0.0), tau, dt) / (dt * dt) + white_var).max(1e-6)
+}
+
+/// The white over-dispersion σ_w² (cps²) of a series of readings: the
+/// variance of successive differences (robustly, from their median absolute
+/// deviation: sources and background hills change slowly along the path),
+/// halved, less the counting variance of the median reading; never below 0.
+pub fn white_noise_variance(ms: &[Measurement], tau: Real, dt: Real) -> Real {
+    if ms.len() < 8 {
+        return 0.0;
+    }
+    let mut d: Vec<Real> = ms.windows(2).map(|w| w[1].cps - w[0].cps).collect();
+    let med_d = median(&mut d);
+    let mut dev: Vec<Real> = d.iter().map(|x| (x - med_d).abs()).collect();
+    let mad = median(&mut dev) * 1.482_602_218_505_602;
+    let noise = 0.5 * mad * mad;
+    let mut z: Vec<Real> = ms.iter().map(|m| m.cps).collect();
+    let med_z = median(&mut z);
+    let counting = reading_variance(med_z, tau, dt, 0.0);
+    (noise - counting).max(0.0)
+}
+
+fn median(v: &mut [Real]) -> Real {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+/// The background bumps: centres, width and prior standard deviation, and
+/// for every reading its non-zero bump values.
+struct Basis {
+    width: Real,
+    prior_sd: Real,
+    /// Per reading: (bump index, value).
+    rows: Vec<Vec<(usize, Real)>>,
+    len: usize,
+}
+
+impl Basis {
+    fn new(cfg: &RefineConfig, ms: &[Measurement]) -> Self {
+        let empty = Basis {
+            width: 0.0,
+            prior_sd: 0.0,
+            rows: vec![Vec::new(); ms.len()],
+            len: 0,
+        };
+        if !(cfg.background_variation > 0.0 && cfg.background_length > 0.0) {
+            return empty;
+        }
+        let w = cfg.background_length / std::f64::consts::SQRT_2;
+        let (min, max) = cfg.region.bbox();
+        let (lo, hi) = (min - Point::new(w, w), max + Point::new(w, w));
+        let mut h = w;
+        let dims = |h: Real| {
+            (
+                ((hi.x - lo.x) / h).ceil() as usize + 1,
+                ((hi.y - lo.y) / h).ceil() as usize + 1,
+            )
+        };
+        while {
+            let (nx, ny) = dims(h);
+            nx * ny > MAX_BASIS
+        } {
+            h *= 1.1;
+        }
+        let (nx, ny) = dims(h);
+        let prior_sd = cfg.background_variation * h / (std::f64::consts::PI.sqrt() * w);
+        let reach = BASIS_CUTOFF * w;
+        let inv2w2 = 0.5 / (w * w);
+        let rows = ms
+            .iter()
+            .map(|m| {
+                let p = m.position();
+                let i0 = (((p.x - reach - lo.x) / h).floor().max(0.0)) as usize;
+                let i1 = ((((p.x + reach - lo.x) / h).ceil()) as usize).min(nx - 1);
+                let j0 = (((p.y - reach - lo.y) / h).floor().max(0.0)) as usize;
+                let j1 = ((((p.y + reach - lo.y) / h).ceil()) as usize).min(ny - 1);
+                let mut row = Vec::new();
+                for j in j0..=j1 {
+                    for i in i0..=i1 {
+                        let c = Point::new(lo.x + i as Real * h, lo.y + j as Real * h);
+                        let d2 = p.dist2(c);
+                        if d2 <= reach * reach {
+                            row.push((j * nx + i, (-d2 * inv2w2).exp()));
+                        }
+                    }
+                }
+                row
+            })
+            .collect();
+        Basis {
+            width: w,
+            prior_sd,
+            rows,
+            len: nx * ny,
+        }
+    }
+}
+
+/// The model's parameters: θ = [b₀, β₁..β_m, (x, y, ln I) per source].
+#[derive(Debug, Clone)]
+struct Params {
+    theta: Vec<Real>,
+    m: usize,
+}
+
+impl Params {
+    fn sources(&self) -> usize {
+        (self.theta.len() - 1 - self.m) / 3
+    }
+    fn source(&self, j: usize) -> (Real, Real, Real) {
+        let k = 1 + self.m + 3 * j;
+        (self.theta[k], self.theta[k + 1], self.theta[k + 2].exp())
+    }
+    fn push_source(&mut self, s: Source) {
+        self.theta
+            .extend_from_slice(&[s.x, s.y, s.intensity.max(1.0).ln()]);
+    }
+    fn without(&self, j: usize) -> Params {
+        let mut p = self.clone();
+        let k = 1 + self.m + 3 * j;
+        p.theta.drain(k..k + 3);
+        p
+    }
+}
+
+/// The fitting problem over one survey.
+pub struct Problem<'a> {
+    cfg: &'a RefineConfig,
+    ms: &'a [Measurement],
+    basis: Basis,
+    white_var: Real,
+}
+
+/// A fitted model.
+#[derive(Debug, Clone)]
+struct Fit {
+    params: Params,
+    /// Penalised negative log-likelihood (nats).
+    objective: Real,
+    /// Negative log-likelihood of the readings alone.
+    nll: Real,
+}
+
+const LN_I_MAX: Real = 18.42; // ln 1e8 cps at 1 m
+
+impl<'a> Problem<'a> {
+    /// The problem over `ms`, its white noise estimated from the readings.
+    pub fn new(cfg: &'a RefineConfig, ms: &'a [Measurement]) -> Self {
+        let white_var = white_noise_variance(ms, cfg.dead_time, cfg.sample_period);
+        Self::with_white_variance(cfg, ms, white_var)
+    }
+
+    /// The problem over `ms` with a given white variance σ_w² (cps²).
+    pub fn with_white_variance(
+        cfg: &'a RefineConfig,
+        ms: &'a [Measurement],
+        white_var: Real,
+    ) -> Self {
+        Self {
+            basis: Basis::new(cfg, ms),
+            cfg,
+            ms,
+            white_var,
+        }
+    }
+
+    /// True rate, detected rate, its derivative by the true rate, and the
+    /// source terms' 1/(d² + D²) of reading `i`.
+    fn eval(&self, p: &Params, i: usize, g: &mut Vec<Real>) -> (Real, Real, Real) {
+        let z = &self.ms[i];
+        let d2h = self.cfg.height * self.cfg.height;
+        let mut lam = p.theta[0];
+        for &(k, v) in &self.basis.rows[i] {
+            lam += p.theta[1 + k] * v;
+        }
+        g.clear();
+        for j in 0..p.sources() {
+            let (x, y, l) = p.source(j);
+            let q = 1.0 / ((z.x - x).powi(2) + (z.y - y).powi(2) + d2h);
+            g.push(q);
+            lam += l * q;
+        }
+        let lam = lam.max(0.0);
+        let tau = self.cfg.dead_time;
+        let e = (-tau * lam).exp();
+        (lam, lam * e, e * (1.0 - tau * lam))
+    }
+
+    fn prior_term(&self, p: &Params) -> Real {
+        if self.basis.len == 0 {
+            return 0.0;
+        }
+        let inv = 1.0 / (self.basis.prior_sd * self.basis.prior_sd);
+        0.5 * inv
+            * p.theta[1..1 + self.basis.len]
+                .iter()
+                .map(|b| b * b)
+                .sum::<Real>()
+    }
+
+    /// Variances at `p`.
+    fn variances(&self, p: &Params) -> Vec<Real> {
+        let mut g = Vec::new();
+        (0..self.ms.len())
+            .map(|i| {
+                let (lam, _, _) = self.eval(p, i, &mut g);
+                reading_variance(
+                    lam,
+                    self.cfg.dead_time,
+                    self.cfg.sample_period,
+                    self.white_var,
+                )
+            })
+            .collect()
+    }
+
+    /// ½ Σ (ν − μ)²/V with fixed variances, plus the prior.
+    fn weighted_objective(&self, p: &Params, v: &[Real]) -> Real {
+        let mut g = Vec::new();
+        let mut s = 0.0;
+        for i in 0..self.ms.len() {
+            let (_, mu, _) = self.eval(p, i, &mut g);
+            let e = self.ms[i].cps - mu;
+            s += 0.5 * e * e / v[i];
+        }
+        s + self.prior_term(p)
+    }
+
+    /// Negative log-likelihood with the variances at `p` itself.
+    fn nll(&self, p: &Params) -> Real {
+        let mut g = Vec::new();
+        let mut s = 0.0;
+        for i in 0..self.ms.len() {
+            let (lam, mu, _) = self.eval(p, i, &mut g);
+            let v = reading_variance(
+                lam,
+                self.cfg.dead_time,
+                self.cfg.sample_period,
+                self.white_var,
+            );
+            let e = self.ms[i].cps - mu;
+            s += 0.5 * (LN_2PI + v.ln() + e * e / v);
+        }
+        s
+    }
+
+    fn in_bounds(&self, p: &Params) -> bool {
+        (0..p.sources()).all(|j| {
+            let k = 1 + p.m + 3 * j;
+            let (x, y, u) = (p.theta[k], p.theta[k + 1], p.theta[k + 2]);
+            x.is_finite()
+                && y.is_finite()
+                && u.is_finite()
+                && u <= LN_I_MAX
+                && self.cfg.region.in_boundary(Point::new(x, y))
+        }) && p.theta.iter().all(|t| t.is_finite())
+    }
+
+    /// Gauss-Newton normal matrix H and gradient g of the weighted
+    /// objective at `p` (variances `v`).
+    fn normal_equations(&self, p: &Params, v: &[Real]) -> (DMatrix<Real>, DVector<Real>) {
+        let np = p.theta.len();
+        let mut h = DMatrix::<Real>::zeros(np, np);
+        let mut grad = DVector::<Real>::zeros(np);
+        let mut g = Vec::new();
+        let mut idx: Vec<usize> = Vec::new();
+        let mut val: Vec<Real> = Vec::new();
+        let d2h = self.cfg.height * self.cfg.height;
+        for i in 0..self.ms.len() {
+            let z = &self.ms[i];
+            let (_, mu, dmu) = self.eval(p, i, &mut g);
+            let wi = 1.0 / v[i];
+            let e = z.cps - mu;
+            idx.clear();
+            val.clear();
+            idx.push(0);
+            val.push(dmu);
+            for &(k, b) in &self.basis.rows[i] {
+                idx.push(1 + k);
+                val.push(dmu * b);
+            }
+            for j in 0..p.sources() {
+                let (x, y, l) = p.source(j);
+                let q = g[j];
+                let k = 1 + p.m + 3 * j;
+                let c = dmu * l * 2.0 * q * q;
+                idx.extend_from_slice(&[k, k + 1, k + 2]);
+                val.extend_from_slice(&[c * (z.x - x), c * (z.y - y), dmu * l * q]);
+                let _ = d2h;
+            }
+            for a in 0..idx.len() {
+                let (ia, va) = (idx[a], val[a] * wi);
+                grad[ia] += va * e;
+                for b in a..idx.len() {
+                    h[(ia, idx[b])] += va * val[b];
+                }
+            }
+        }
+        // Symmetrise (only one triangle per pair was filled, in either order).
+        for r in 0..np {
+            for c in (r + 1)..np {
+                let s = h[(r, c)] + h[(c, r)];
+                h[(r, c)] = s;
+                h[(c, r)] = s;
+            }
+        }
+        if self.basis.len > 0 {
+            let inv = 1.0 / (self.basis.prior_sd * self.basis.prior_sd);
+            for k in 0..self.basis.len {
+                h[(1 + k, 1 + k)] += inv;
+                grad[1 + k] -= inv * p.theta[1 + k];
+            }
+        }
+        (h, grad)
+    }
+
+    /// Levenberg-Marquardt from `p`.
+    fn fit(&self, mut p: Params, max_iter: usize) -> Fit {
+        let mut lm = 1e-3;
+        let mut v = self.variances(&p);
+        let mut s = self.weighted_objective(&p, &v);
+        for _ in 0..max_iter {
+            let (h, g) = self.normal_equations(&p, &v);
+            let mut improved = false;
+            for _ in 0..12 {
+                let mut a = h.clone();
+                for d in 0..a.nrows() {
+                    let hd = h[(d, d)].max(1e-12);
+                    a[(d, d)] += lm * hd;
+                }
+                let Some(ch) = a.cholesky() else {
+                    lm *= 10.0;
+                    continue;
+                };
+                let delta = ch.solve(&g);
+                let mut cand = p.clone();
+                for (t, d) in cand.theta.iter_mut().zip(delta.iter()) {
+                    *t += d;
+                }
+                if self.in_bounds(&cand) {
+                    let sc = self.weighted_objective(&cand, &v);
+                    if sc <= s {
+                        let rel = (s - sc) / s.abs().max(1.0);
+                        p = cand;
+                        lm = (lm * 0.3).max(1e-9);
+                        improved = true;
+                        v = self.variances(&p);
+                        s = self.weighted_objective(&p, &v);
+                        if rel < 1e-10 {
+                            return self.finish(p);
+                        }
+                        break;
+                    }
+                }
+                lm *= 10.0;
+            }
+            if !improved {
+                break;
+            }
+        }
+        self.finish(p)
+    }
+
+    fn finish(&self, p: Params) -> Fit {
+        let nll = self.nll(&p);
+        Fit {
+            objective: nll + self.prior_term(&p),
+            nll,
+            params: p,
+        }
+    }
+
+    fn start(&self, background: Real, sources: &[Source]) -> Params {
+        let mut p = Params {
+            theta: vec![0.0; 1 + self.basis.len],
+            m: self.basis.len,
+        };
+        p.theta[0] = background;
+        for s in sources {
+            if s.intensity.is_finite()
+                && s.intensity > 0.0
+                && self.cfg.region.in_boundary(Point::new(s.x, s.y))
+            {
+                p.push_source(*s);
+            }
+        }
+        p
+    }
+
+    /// A local fit from `background` and `sources` (no model selection):
+    /// the log-likelihood and the fitted background and sources.
+    pub fn fit_from(&self, background: Real, sources: &[Source]) -> (Real, Real, Vec<Source>) {
+        let f = self.fit(self.start(background, sources), 200);
+        let srcs = (0..f.params.sources())
+            .map(|j| {
+                let (x, y, intensity) = f.params.source(j);
+                Source { x, y, intensity }
+            })
+            .collect();
+        (-f.nll, f.params.theta[0], srcs)
+    }
+
+    /// The best position for one more source against the residuals of
+    /// `f`: a scan of the site on a grid, scored by the gain of the best
+    /// non-negative intensity there with everything else held (nats).
+    fn scan(&self, f: &Fit) -> Option<(Point, Real, Real)> {
+        let n = self.ms.len();
+        let mut g = Vec::new();
+        let mut e = vec![0.0; n];
+        let mut a = vec![0.0; n];
+        for i in 0..n {
+            let (lam, mu, dmu) = self.eval(&f.params, i, &mut g);
+            let v = reading_variance(
+                lam,
+                self.cfg.dead_time,
+                self.cfg.sample_period,
+                self.white_var,
+            );
+            let sw = 1.0 / v.sqrt();
+            e[i] = (self.ms[i].cps - mu) * sw;
+            a[i] = dmu * sw;
+        }
+        let (min, max) = self.cfg.region.bbox();
+        let area = self.cfg.region.area().max(1.0);
+        let step = (area / 20_000.0).sqrt().max(0.25);
+        let d2h = self.cfg.height * self.cfg.height;
+        let mut best: Option<(Point, Real, Real)> = None;
+        let nx = ((max.x - min.x) / step).ceil() as usize + 1;
+        let ny = ((max.y - min.y) / step).ceil() as usize + 1;
+        for jy in 0..ny {
+            for ix in 0..nx {
+                let c = Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
+                if !self.cfg.region.in_boundary(c) {
+                    continue;
+                }
+                let (mut num, mut den) = (0.0, 0.0);
+                for (i, z) in self.ms.iter().enumerate() {
+                    let q = a[i] / ((z.x - c.x).powi(2) + (z.y - c.y).powi(2) + d2h);
+                    num += q * e[i];
+                    den += q * q;
+                }
+                if num > 0.0 && den > 0.0 {
+                    let gain = 0.5 * num * num / den;
+                    if best.is_none_or(|b| gain > b.1) {
+                        best = Some((c, gain, num / den));
+                    }
+                }
+            }
+        }
+        best
+    }
+
+    /// Covariance of θ at `p`: the inverse Gauss-Newton Hessian.
+    fn covariance(&self, p: &Params) -> Option<DMatrix<Real>> {
+        let v = self.variances(p);
+        let (h, _) = self.normal_equations(p, &v);
+        h.cholesky().map(|c| c.inverse())
+    }
+
+    /// The white variance σ_w² (cps²) re-estimated from the residuals of
+    /// `f`: as [`white_noise_variance`], on the successive differences of
+    /// the residuals instead of the readings, less each pair's counting
+    /// variance.
+    fn residual_white_variance(&self, f: &Fit) -> Real {
+        let n = self.ms.len();
+        if n < 8 {
+            return self.white_var;
+        }
+        let mut g = Vec::new();
+        let (mut e, mut c) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for i in 0..n {
+            let (lam, mu, _) = self.eval(&f.params, i, &mut g);
+            e.push(self.ms[i].cps - mu);
+            c.push(reading_variance(
+                lam,
+                self.cfg.dead_time,
+                self.cfg.sample_period,
+                0.0,
+            ));
+        }
+        // Differences scaled to unit counting variance, so that a reading
+        // near a strong source does not dominate.
+        let mut d: Vec<Real> = (1..n).map(|i| e[i] - e[i - 1]).collect();
+        let med = median(&mut d.clone());
+        let mut dev: Vec<Real> = d.iter_mut().map(|x| (*x - med).abs()).collect();
+        let mad = median(&mut dev) * 1.482_602_218_505_602;
+        let mut cv: Vec<Real> = (1..n).map(|i| 0.5 * (c[i] + c[i - 1])).collect();
+        let counting = median(&mut cv);
+        (0.5 * mad * mad - counting).max(0.0)
+    }
+
+    /// The refinement: model selection from the filter's `background` and
+    /// `sources`, then uncertainties. The white variance is re-estimated
+    /// once from the residuals of a first fit.
+    pub fn refine(mut self, background: Real, sources: &[Source]) -> Refined {
+        let first = self.fit(self.start(background, sources), 100);
+        self.white_var = self.residual_white_variance(&first);
+        self.select(first.params.clone())
+    }
+
+    fn select(&self, start: Params) -> Refined {
+        let n = self.ms.len();
+        let threshold = (1.5 * (n.max(2) as Real).ln()).max(self.cfg.min_gain);
+        let mut f = self.fit(start, 100);
+        // Drop sources the fit pushed to nothing.
+        f = self.prune_faint(f);
+        for _round in 0..4 {
+            let mut changed = false;
+            // Backward: remove the least useful source while it is not worth
+            // its parameters.
+            while f.params.sources() > 0 {
+                let (j, alt) = self.weakest(&f);
+                if alt.objective - f.objective < threshold {
+                    f = alt;
+                    changed = true;
+                    let _ = j;
+                } else {
+                    break;
+                }
+            }
+            while f.params.sources() > self.cfg.max_sources {
+                f = self.weakest(&f).1;
+                changed = true;
+            }
+            // Forward: add the best-scoring position while the refit gains.
+            while f.params.sources() < self.cfg.max_sources {
+                let Some((c, _, i0)) = self.scan(&f) else {
+                    break;
+                };
+                let mut p = f.params.clone();
+                p.push_source(Source {
+                    x: c.x,
+                    y: c.y,
+                    intensity: i0.max(1.0),
+                });
+                let cand = self.prune_faint(self.fit(p, 100));
+                if f.objective - cand.objective > threshold
+                    && cand.params.sources() > f.params.sources()
+                {
+                    f = cand;
+                    changed = true;
+                } else {
+                    break;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        self.report(f, threshold)
+    }
+
+    /// Removes sources fainter than 1 cps at 1 m, refitting after.
+    fn prune_faint(&self, mut f: Fit) -> Fit {
+        loop {
+            let faint = (0..f.params.sources()).find(|&j| f.params.source(j).2 < 1.0);
+            match faint {
+                Some(j) => f = self.fit(f.params.without(j), 100),
+                None => return f,
+            }
+        }
+    }
+
+    /// The source whose removal costs least, and the refit without it.
+    fn weakest(&self, f: &Fit) -> (usize, Fit) {
+        let mut best: Option<(usize, Fit)> = None;
+        for j in 0..f.params.sources() {
+            let alt = self.fit(f.params.without(j), 100);
+            if best.as_ref().is_none_or(|b| alt.objective < b.1.objective) {
+                best = Some((j, alt));
+            }
+        }
+        best.expect("at least one source")
+    }
+
+    fn report(&self, f: Fit, threshold: Real) -> Refined {
+        let cov = self.covariance(&f.params);
+        let sd = |k: usize| -> Real {
+            cov.as_ref()
+                .map(|c| c[(k, k)].max(0.0).sqrt())
+                .unwrap_or(Real::INFINITY)
+        };
+        let gains: Vec<Real> = (0..f.params.sources())
+            .map(|j| self.fit(f.params.without(j), 100).objective - f.objective)
+            .collect();
+        let sources = (0..f.params.sources())
+            .map(|j| {
+                let (x, y, intensity) = f.params.source(j);
+                let k = 1 + f.params.m + 3 * j;
+                let (sx, sy) = (sd(k), sd(k + 1));
+                RefinedSource {
+                    x,
+                    y,
+                    intensity,
+                    sd_x: sx,
+                    sd_y: sy,
+                    sd_intensity: intensity * sd(k + 2),
+                    gain: gains[j],
+                    valid: sx * sx < self.cfg.valid_variance && sy * sy < self.cfg.valid_variance,
+                }
+            })
+            .collect();
+        Refined {
+            sources,
+            background: f.params.theta[0],
+            background_sd: sd(0),
+            log_likelihood: -f.nll,
+            white_noise_sd: self.white_var.sqrt(),
+            threshold,
+            measurements: self.ms.len(),
+            basis_functions: self.basis.len,
+        }
+    }
+
+    /// Width (m) of the background bumps (0 without a background field).
+    pub fn basis_width(&self) -> Real {
+        self.basis.width
+    }
+}
+
+/// Refines the filter's final `background` and `sources` over the readings
+/// `ms`. `None` without readings.
+pub fn refine(
+    cfg: &RefineConfig,
+    ms: &[Measurement],
+    background: Real,
+    sources: &[Source],
+) -> Option<Refined> {
+    let ms: Vec<Measurement> = ms
+        .iter()
+        .filter(|m| m.cps.is_finite() && m.cps >= 0.0 && m.x.is_finite() && m.y.is_finite())
+        .copied()
+        .collect();
+    if ms.is_empty() {
+        return None;
+    }
+    Some(Problem::new(cfg, &ms).refine(background, sources))
+}
