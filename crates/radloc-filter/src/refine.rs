@@ -119,6 +119,9 @@ pub struct Refined {
     pub background_sd: Real,
     /// Log-likelihood of the readings at the optimum (nats).
     pub log_likelihood: Real,
+    /// The same with the background field's prior: the objective the fit
+    /// maximises (nats).
+    pub penalized_log_likelihood: Real,
     /// The white over-dispersion σ_w (cps) estimated from the data.
     pub white_noise_sd: Real,
     /// The gain (nats) a source had to bring.
@@ -277,6 +280,15 @@ pub struct Problem<'a> {
     ms: &'a [Measurement],
     basis: Basis,
     white_var: Real,
+}
+
+/// The result of [`Problem::fit_from`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LocalFit {
+    pub log_likelihood: Real,
+    pub penalized_log_likelihood: Real,
+    pub background: Real,
+    pub sources: Vec<Source>,
 }
 
 /// A fitted model.
@@ -535,17 +547,25 @@ impl<'a> Problem<'a> {
         p
     }
 
-    /// A local fit from `background` and `sources` (no model selection):
-    /// the log-likelihood and the fitted background and sources.
-    pub fn fit_from(&self, background: Real, sources: &[Source]) -> (Real, Real, Vec<Source>) {
+    /// A local fit from `background` and `sources` (no model selection).
+    pub fn fit_from(&self, background: Real, sources: &[Source]) -> LocalFit {
         let f = self.fit(self.start(background, sources), 200);
-        let srcs = (0..f.params.sources())
-            .map(|j| {
-                let (x, y, intensity) = f.params.source(j);
-                Source { x, y, intensity }
-            })
-            .collect();
-        (-f.nll, f.params.theta[0], srcs)
+        LocalFit {
+            log_likelihood: -f.nll,
+            penalized_log_likelihood: -f.objective,
+            background: f.params.theta[0],
+            sources: (0..f.params.sources())
+                .map(|j| {
+                    let (x, y, intensity) = f.params.source(j);
+                    Source { x, y, intensity }
+                })
+                .collect(),
+        }
+    }
+
+    /// The white variance σ_w² (cps²) in use.
+    pub fn white_variance(&self) -> Real {
+        self.white_var
     }
 
     /// The best position for one more source against the residuals of
@@ -753,6 +773,7 @@ impl<'a> Problem<'a> {
             background: f.params.theta[0],
             background_sd: sd(0),
             log_likelihood: -f.nll,
+            penalized_log_likelihood: -f.objective,
             white_noise_sd: self.white_var.sqrt(),
             threshold,
             measurements: self.ms.len(),
@@ -783,4 +804,200 @@ pub fn refine(
         return None;
     }
     Some(Problem::new(cfg, &ms).refine(background, sources))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_core::physics::{dead_time, expected_rate};
+    use radloc_core::rng::{Stream, stream_rng};
+    use radloc_core::scenario::Scenario;
+    use rand_distr::{Distribution, StandardNormal};
+
+    fn config(variation: Real) -> RefineConfig {
+        let s = Scenario::load(None, &[]).unwrap();
+        let mut c = RefineConfig::from_scenario(&s);
+        c.background_variation = variation;
+        c
+    }
+
+    /// Readings on a 0.5 m lawn-mower grid over the reference site: the
+    /// detected rate of `sources` over `bg`, plus `noise` × the counting sd
+    /// (0 for noiseless data).
+    fn readings(cfg: &RefineConfig, bg: Real, sources: &[Source], noise: Real, seed: u64) -> Vec<Measurement> {
+        let mut rng = stream_rng(seed, 0, Stream::Detector);
+        let (min, max) = cfg.region.bbox();
+        let mut out = Vec::new();
+        let mut y = min.y + 0.25;
+        while y < max.y {
+            let mut x = min.x + 0.25;
+            while x < max.x {
+                let p = Point::new(x, y);
+                if cfg.region.is_free(p) {
+                    let lam = expected_rate(p, bg, sources, cfg.height);
+                    let sd = reading_variance(lam, cfg.dead_time, cfg.sample_period, 0.0).sqrt();
+                    let e: Real = StandardNormal.sample(&mut rng);
+                    out.push(Measurement {
+                        t: out.len() as Real,
+                        x,
+                        y,
+                        heading: None,
+                        cps: (dead_time(lam, cfg.dead_time) + noise * sd * e).max(0.0),
+                    });
+                }
+                x += 0.5;
+            }
+            y += 0.5;
+        }
+        out
+    }
+
+    #[test]
+    fn reading_variance_by_hand() {
+        // 500 cps, τ = 20 µs, Δt = 1 s: 500·e^(−0.01)·(1 − 0.02·e^(−0.01))
+        // = 495.0249·0.9801990 = 485.2228, plus a white 100 cps².
+        let v = reading_variance(500.0, 2e-5, 1.0, 100.0);
+        assert!((v - 585.2228).abs() < 1e-3, "{v}");
+        // Over Δt = 0.5 s the count variance is halved, the rate's doubled.
+        let v2 = reading_variance(500.0, 2e-5, 0.5, 0.0);
+        assert!((v2 - 2.0 * 485.2228).abs() < 2e-3, "{v2}");
+    }
+
+    #[test]
+    fn white_noise_of_constant_and_noisy_series() {
+        let flat: Vec<Measurement> = (0..100)
+            .map(|k| Measurement {
+                t: k as Real,
+                x: k as Real,
+                y: 0.0,
+                heading: None,
+                cps: 500.0,
+            })
+            .collect();
+        assert_eq!(white_noise_variance(&flat, 2e-5, 1.0), 0.0);
+        // Counting noise (485.2 cps²) plus a white 50 cps (2500 cps²): the
+        // estimate from 20 000 readings is within 10 % (about four of its
+        // standard errors).
+        let mut rng = stream_rng(3, 0, Stream::Detector);
+        let sd = (485.2228 + 2500.0f64).sqrt();
+        let noisy: Vec<Measurement> = (0..20_000)
+            .map(|k| {
+                let e: Real = StandardNormal.sample(&mut rng);
+                Measurement {
+                    cps: 500.0 + sd * e,
+                    ..flat[k % 100]
+                }
+            })
+            .collect();
+        let w = white_noise_variance(&noisy, 2e-5, 1.0);
+        assert!((w - 2500.0).abs() < 250.0, "{w}");
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let cfg = config(65.0);
+        let truth = [Source { x: 12.0, y: 7.0, intensity: 8000.0 }];
+        let ms = readings(&cfg, 480.0, &truth, 1.0, 1);
+        let pr = Problem::with_white_variance(&cfg, &ms, 100.0);
+        let mut p = pr.start(470.0, &[Source { x: 11.7, y: 7.4, intensity: 7000.0 }]);
+        for k in 0..p.m {
+            p.theta[1 + k] = 3.0 * ((k as Real) * 0.7).sin();
+        }
+        let v = pr.variances(&p);
+        let (_, g) = pr.normal_equations(&p, &v);
+        // g = −∂S/∂θ for S = ½ Σ e²/V + prior.
+        let np = p.theta.len();
+        for &k in &[0, 1 + p.m / 2, np - 3, np - 2, np - 1] {
+            let h = 1e-5 * p.theta[k].abs().max(1.0);
+            let (mut a, mut b) = (p.clone(), p.clone());
+            a.theta[k] += h;
+            b.theta[k] -= h;
+            let num = -(pr.weighted_objective(&a, &v) - pr.weighted_objective(&b, &v)) / (2.0 * h);
+            assert!(
+                (num - g[k]).abs() <= 1e-4 * num.abs().max(1.0),
+                "θ[{k}]: numeric {num}, analytic {}",
+                g[k]
+            );
+        }
+    }
+
+    #[test]
+    fn noiseless_data_are_fitted_exactly() {
+        let cfg = config(0.0);
+        let truth = [Source { x: 12.0, y: 7.0, intensity: 10_000.0 }];
+        let ms = readings(&cfg, 500.0, &truth, 0.0, 1);
+        let pr = Problem::with_white_variance(&cfg, &ms, 0.0);
+        let f = pr.fit_from(450.0, &[Source { x: 11.0, y: 6.0, intensity: 5000.0 }]);
+        let s = f.sources[0];
+        assert!((s.x - 12.0).abs() < 1e-4 && (s.y - 7.0).abs() < 1e-4, "{s:?}");
+        assert!((s.intensity / 10_000.0 - 1.0).abs() < 1e-5, "{s:?}");
+        assert!((f.background - 500.0).abs() < 1e-3, "{}", f.background);
+    }
+
+    #[test]
+    fn selection_finds_both_sources_from_nothing_and_drops_extras() {
+        let cfg = config(65.0);
+        let truth = [
+            Source { x: 12.5, y: 6.5, intensity: 19_000.0 },
+            Source { x: 6.0, y: 10.3, intensity: 1_380.0 },
+        ];
+        let ms = readings(&cfg, 500.0, &truth, 1.0, 2);
+        let check = |r: &Refined| {
+            assert_eq!(r.sources.len(), 2, "{:?}", r.sources);
+            for t in &truth {
+                let near = r
+                    .sources
+                    .iter()
+                    .find(|s| Point::new(s.x, s.y).dist(Point::new(t.x, t.y)) < 0.3)
+                    .unwrap_or_else(|| panic!("no source near {t:?}: {:?}", r.sources));
+                assert!(near.valid);
+                // Within four standard deviations of the truth.
+                assert!(
+                    (near.intensity - t.intensity).abs() < 4.0 * near.sd_intensity,
+                    "{near:?}"
+                );
+                assert!(near.sd_intensity > 0.0 && near.sd_x > 0.0);
+            }
+            assert!((r.background - 500.0).abs() < 4.0 * r.background_sd, "{r:?}");
+        };
+        let none = Problem::new(&cfg, &ms).refine(600.0, &[]);
+        check(&none);
+        let extras = [
+            Source { x: 12.3, y: 6.6, intensity: 10_000.0 },
+            Source { x: 12.7, y: 6.4, intensity: 9_000.0 },
+            Source { x: 20.0, y: 4.0, intensity: 3_000.0 },
+            Source { x: 8.0, y: 13.0, intensity: 500.0 },
+        ];
+        let crowded = Problem::new(&cfg, &ms).refine(400.0, &extras);
+        check(&crowded);
+    }
+
+    #[test]
+    fn no_source_data_give_no_source() {
+        let cfg = config(65.0);
+        for seed in 0..5 {
+            let ms = readings(&cfg, 500.0, &[], 1.0, 10 + seed);
+            let r = Problem::new(&cfg, &ms)
+                .refine(500.0, &[Source { x: 10.0, y: 8.0, intensity: 2000.0 }]);
+            assert!(r.sources.is_empty(), "seed {seed}: {:?}", r.sources);
+            assert!((r.background - 500.0).abs() < 4.0 * r.background_sd);
+        }
+    }
+
+    #[test]
+    fn empty_or_bad_readings_give_none_and_no_nan() {
+        let cfg = config(65.0);
+        assert!(refine(&cfg, &[], 500.0, &[]).is_none());
+        let bad = [Measurement { t: 0.0, x: Real::NAN, y: 1.0, heading: None, cps: 5.0 }];
+        assert!(refine(&cfg, &bad, 500.0, &[]).is_none());
+        // Three readings: too few to say much, but finite.
+        let few: Vec<Measurement> = (0..3)
+            .map(|k| Measurement { t: k as Real, x: 5.0 + k as Real, y: 5.0, heading: None, cps: 1e9 })
+            .collect();
+        let r = refine(&cfg, &few, 500.0, &[Source { x: 6.0, y: 5.0, intensity: 1e12 }]).unwrap();
+        assert!(r.background.is_finite() && r.log_likelihood.is_finite());
+        for s in &r.sources {
+            assert!(s.x.is_finite() && s.y.is_finite() && s.intensity.is_finite());
+        }
+    }
 }

@@ -1,0 +1,110 @@
+//! The final refinement on simulated surveys of the reference site (the
+//! simulator's counter, its smooth background field, the planner's path):
+//! the refined estimate is the best fit a search from random starts finds,
+//! and it finds every source the filter lost.
+
+use radloc_core::Scenario;
+use radloc_core::physics::Source;
+use radloc_core::rng::{Stream, stream_rng};
+use radloc_filter::RefineConfig;
+use radloc_filter::refine::Problem;
+use radloc_planner::active::ActivePlanner;
+use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active, run_systematic};
+use rand::RngExt;
+
+fn refined_site() -> Scenario {
+    Scenario::load(
+        None,
+        &["filter.method=\"refined\"".into(), "filter.particles=3000".into()],
+    )
+    .unwrap()
+}
+
+#[test]
+fn refined_estimate_is_the_best_of_random_restarts() {
+    let s = refined_site();
+    let seed = RunSeed { seed: 5, run: 1 };
+    let run = run_systematic(&s, seed, seed, false, false, &mut NoObserver).unwrap();
+    let r = run.refined.as_ref().expect("the refined method refines");
+    assert_eq!(r.sources.len(), 3, "{:?}", r.sources);
+    let cfg = RefineConfig::from_scenario(&s);
+    let white = r.white_noise_sd * r.white_noise_sd;
+    let pr = Problem::with_white_variance(&cfg, &run.measurements, white);
+    // Twenty fits of three sources from random starts: uniform positions in
+    // the boundary's box (kept inside), log-uniform intensities 300..30 000,
+    // background 250..750.
+    let mut rng = stream_rng(9, 0, Stream::Filter);
+    let (min, max) = cfg.region.bbox();
+    let mut best = f64::NEG_INFINITY;
+    let mut best_bg = 0.0;
+    for _ in 0..20 {
+        let starts: Vec<Source> = (0..3)
+            .map(|_| loop {
+                let x = rng.random_range(min.x..max.x);
+                let y = rng.random_range(min.y..max.y);
+                if cfg.region.in_boundary(radloc_core::math::Point::new(x, y)) {
+                    break Source {
+                        x,
+                        y,
+                        intensity: 10f64.powf(rng.random_range(2.5..4.5)),
+                    };
+                }
+            })
+            .collect();
+        let f = pr.fit_from(rng.random_range(250.0..750.0), &starts);
+        if f.penalized_log_likelihood > best {
+            best = f.penalized_log_likelihood;
+            best_bg = f.background;
+        }
+    }
+    assert!(
+        r.penalized_log_likelihood >= best - 2.0,
+        "refined {} vs best of restarts {best}",
+        r.penalized_log_likelihood
+    );
+    assert!(
+        (r.background - best_bg).abs() <= 2.0 * r.background_sd,
+        "background {} ± {} vs {best_bg}",
+        r.background,
+        r.background_sd
+    );
+    // And the site's truth: S1 19 000, S2 11 400, S3 1 380 cps at 1 m, each
+    // within four of its standard deviations and 15 %.
+    for t in &s.sources {
+        let near = r
+            .sources
+            .iter()
+            .find(|e| (e.x - t.position.x).hypot(e.y - t.position.y) < 0.5)
+            .unwrap_or_else(|| panic!("{} not refined: {:?}", t.label, r.sources));
+        let err = (near.intensity - t.intensity).abs();
+        assert!(err < 4.0 * near.sd_intensity && err < 0.15 * t.intensity, "{}: {near:?}", t.label);
+    }
+}
+
+#[test]
+fn refinement_keeps_the_weak_source_in_active_surveys() {
+    // The paper's filter ends with S3 in about 57 % of active surveys; the
+    // same surveys refined keep it in every one of these eight.
+    let s = refined_site();
+    for run in 0..8 {
+        let opts = ActiveOptions {
+            seed: RunSeed { seed: 21, run },
+            no_sources: false,
+            start_vertex: None,
+        };
+        let out = run_active(
+            &s,
+            &opts,
+            Box::new(ActivePlanner::from_params(&s.planner)),
+            &mut NoObserver,
+        )
+        .unwrap();
+        let m = out.metrics();
+        for src in &m.sources {
+            assert!(src.localized_at_end, "run {run}: {} lost at the end", src.label);
+        }
+        assert_eq!(m.final_false_positives, 0, "run {run}");
+        let bg = out.end.background_error;
+        assert!(bg.abs() < 40.0, "run {run}: background off by {bg}");
+    }
+}
