@@ -234,6 +234,33 @@ pub fn draw_survey(
         report_figs.push((format!("Iteration {}: posterior mean count rate, particles' source hypotheses, estimates (filled: valid) with their 1.5 m circles", s.iteration), written[0].clone()));
         files.extend(written);
     }
+    // The refined estimate on the final snapshot's field.
+    if let (Some(r), Some(last)) = (&run.refined, obs.snapshots.last()) {
+        let mut snap = last.clone();
+        snap.estimates = r
+            .sources
+            .iter()
+            .map(|s| Estimate {
+                position: Point::new(s.x, s.y),
+                valid: s.valid,
+            })
+            .collect();
+        snap.subtitle = Some(format!(
+            "refined: batch fit of {} readings, {} source(s), background {:.0} ± {:.0} cps",
+            r.measurements,
+            r.sources.len(),
+            r.background,
+            r.background_sd
+        ));
+        let stem = dir.join("refined");
+        let written = draw_snapshot(&snap, &stem, &opts)
+            .with_context(|| format!("cannot draw {}", stem.display()))?;
+        report_figs.push((
+            "The refined estimate (a batch fit of every measurement; filled: valid) over the filter's final field and hypotheses".to_string(),
+            written[0].clone(),
+        ));
+        files.extend(written);
+    }
     // Progress.
     let mut prog = ProgressData {
         iterations: run.records.iter().map(|r| r.iteration).collect(),

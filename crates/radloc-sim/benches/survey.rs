@@ -5,6 +5,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use radloc_core::Scenario;
 use radloc_planner::active::ActivePlanner;
 use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active, run_systematic};
+use radloc_core::physics::Source;
+use radloc_filter::{RefineConfig, refine};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -39,6 +41,42 @@ fn bench(c: &mut Criterion) {
             })
         },
     );
+    // The refinement alone, on the active survey's 304 readings and on the
+    // systematic survey's 472, from the filter's final hypotheses.
+    let cfg = RefineConfig::from_scenario(&s);
+    let opts = ActiveOptions {
+        seed,
+        no_sources: false,
+        start_vertex: Some(2),
+    };
+    let planner = Box::new(ActivePlanner::from_params(&s.planner));
+    let active = run_active(&s, &opts, planner, &mut NoObserver).unwrap();
+    let sys = run_systematic(&s, seed, seed, false, false, &mut NoObserver).unwrap();
+    for (name, run) in [("active", &active), ("systematic", &sys)] {
+        let last = run.records.last().unwrap();
+        let starts: Vec<Source> = last
+            .sources
+            .iter()
+            .map(|e| Source {
+                x: e.x,
+                y: e.y,
+                intensity: e.intensity,
+            })
+            .collect();
+        g.bench_function(
+            format!("refinement of the {name} survey's {} readings", run.measurements.len()),
+            |b| {
+                b.iter(|| {
+                    black_box(
+                        refine(&cfg, &run.measurements, last.background, &starts)
+                            .unwrap()
+                            .sources
+                            .len(),
+                    )
+                })
+            },
+        );
+    }
     g.finish();
 }
 

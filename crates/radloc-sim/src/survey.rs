@@ -197,11 +197,11 @@ pub fn end_of_survey(
     };
     let fin = FinalEstimate::of(last, refined.as_ref());
     let truth = truth_points(scenario, no_sources);
-    if refined.is_some()
-        && let Some(s) = scores.last_mut()
-    {
-        let pts: Vec<Point> = fin.valid.iter().map(|v| v.0).collect();
-        *s = score_iteration(&pts, &truth, LOCALIZATION_RADIUS);
+    if refined.is_some() {
+        if let Some(s) = scores.last_mut() {
+            let pts: Vec<Point> = fin.valid.iter().map(|v| v.0).collect();
+            *s = score_iteration(&pts, &truth, LOCALIZATION_RADIUS);
+        }
     }
     let intensity_rel_errors = if no_sources {
         Vec::new()
