@@ -225,7 +225,7 @@ impl Default for RawFilter {
             birth_sigma: 2.0,
             birth_proposal: "measured".into(),
             valid_variance: 1.5,
-            method: "paper".into(),
+            method: "refined".into(),
             background_variation: 65.0,
             background_length: 3.0,
             refine_min_gain: 12.0,
