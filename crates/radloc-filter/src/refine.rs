@@ -824,7 +824,13 @@ mod tests {
     /// Readings on a 0.5 m lawn-mower grid over the reference site: the
     /// detected rate of `sources` over `bg`, plus `noise` × the counting sd
     /// (0 for noiseless data).
-    fn readings(cfg: &RefineConfig, bg: Real, sources: &[Source], noise: Real, seed: u64) -> Vec<Measurement> {
+    fn readings(
+        cfg: &RefineConfig,
+        bg: Real,
+        sources: &[Source],
+        noise: Real,
+        seed: u64,
+    ) -> Vec<Measurement> {
         let mut rng = stream_rng(seed, 0, Stream::Detector);
         let (min, max) = cfg.region.bbox();
         let mut out = Vec::new();
@@ -896,10 +902,21 @@ mod tests {
     #[test]
     fn gradient_matches_finite_differences() {
         let cfg = config(65.0);
-        let truth = [Source { x: 12.0, y: 7.0, intensity: 8000.0 }];
+        let truth = [Source {
+            x: 12.0,
+            y: 7.0,
+            intensity: 8000.0,
+        }];
         let ms = readings(&cfg, 480.0, &truth, 1.0, 1);
         let pr = Problem::with_white_variance(&cfg, &ms, 100.0);
-        let mut p = pr.start(470.0, &[Source { x: 11.7, y: 7.4, intensity: 7000.0 }]);
+        let mut p = pr.start(
+            470.0,
+            &[Source {
+                x: 11.7,
+                y: 7.4,
+                intensity: 7000.0,
+            }],
+        );
         for k in 0..p.m {
             p.theta[1 + k] = 3.0 * ((k as Real) * 0.7).sin();
         }
@@ -924,12 +941,26 @@ mod tests {
     #[test]
     fn noiseless_data_are_fitted_exactly() {
         let cfg = config(0.0);
-        let truth = [Source { x: 12.0, y: 7.0, intensity: 10_000.0 }];
+        let truth = [Source {
+            x: 12.0,
+            y: 7.0,
+            intensity: 10_000.0,
+        }];
         let ms = readings(&cfg, 500.0, &truth, 0.0, 1);
         let pr = Problem::with_white_variance(&cfg, &ms, 0.0);
-        let f = pr.fit_from(450.0, &[Source { x: 11.0, y: 6.0, intensity: 5000.0 }]);
+        let f = pr.fit_from(
+            450.0,
+            &[Source {
+                x: 11.0,
+                y: 6.0,
+                intensity: 5000.0,
+            }],
+        );
         let s = f.sources[0];
-        assert!((s.x - 12.0).abs() < 1e-4 && (s.y - 7.0).abs() < 1e-4, "{s:?}");
+        assert!(
+            (s.x - 12.0).abs() < 1e-4 && (s.y - 7.0).abs() < 1e-4,
+            "{s:?}"
+        );
         assert!((s.intensity / 10_000.0 - 1.0).abs() < 1e-5, "{s:?}");
         assert!((f.background - 500.0).abs() < 1e-3, "{}", f.background);
     }
@@ -938,8 +969,16 @@ mod tests {
     fn selection_finds_both_sources_from_nothing_and_drops_extras() {
         let cfg = config(65.0);
         let truth = [
-            Source { x: 12.5, y: 6.5, intensity: 19_000.0 },
-            Source { x: 6.0, y: 10.3, intensity: 1_380.0 },
+            Source {
+                x: 12.5,
+                y: 6.5,
+                intensity: 19_000.0,
+            },
+            Source {
+                x: 6.0,
+                y: 10.3,
+                intensity: 1_380.0,
+            },
         ];
         let ms = readings(&cfg, 500.0, &truth, 1.0, 2);
         let check = |r: &Refined| {
@@ -958,15 +997,34 @@ mod tests {
                 );
                 assert!(near.sd_intensity > 0.0 && near.sd_x > 0.0);
             }
-            assert!((r.background - 500.0).abs() < 4.0 * r.background_sd, "{r:?}");
+            assert!(
+                (r.background - 500.0).abs() < 4.0 * r.background_sd,
+                "{r:?}"
+            );
         };
         let none = Problem::new(&cfg, &ms).refine(600.0, &[]);
         check(&none);
         let extras = [
-            Source { x: 12.3, y: 6.6, intensity: 10_000.0 },
-            Source { x: 12.7, y: 6.4, intensity: 9_000.0 },
-            Source { x: 20.0, y: 4.0, intensity: 3_000.0 },
-            Source { x: 8.0, y: 13.0, intensity: 500.0 },
+            Source {
+                x: 12.3,
+                y: 6.6,
+                intensity: 10_000.0,
+            },
+            Source {
+                x: 12.7,
+                y: 6.4,
+                intensity: 9_000.0,
+            },
+            Source {
+                x: 20.0,
+                y: 4.0,
+                intensity: 3_000.0,
+            },
+            Source {
+                x: 8.0,
+                y: 13.0,
+                intensity: 500.0,
+            },
         ];
         let crowded = Problem::new(&cfg, &ms).refine(400.0, &extras);
         check(&crowded);
@@ -977,8 +1035,14 @@ mod tests {
         let cfg = config(65.0);
         for seed in 0..5 {
             let ms = readings(&cfg, 500.0, &[], 1.0, 10 + seed);
-            let r = Problem::new(&cfg, &ms)
-                .refine(500.0, &[Source { x: 10.0, y: 8.0, intensity: 2000.0 }]);
+            let r = Problem::new(&cfg, &ms).refine(
+                500.0,
+                &[Source {
+                    x: 10.0,
+                    y: 8.0,
+                    intensity: 2000.0,
+                }],
+            );
             assert!(r.sources.is_empty(), "seed {seed}: {:?}", r.sources);
             assert!((r.background - 500.0).abs() < 4.0 * r.background_sd);
         }
@@ -988,13 +1052,35 @@ mod tests {
     fn empty_or_bad_readings_give_none_and_no_nan() {
         let cfg = config(65.0);
         assert!(refine(&cfg, &[], 500.0, &[]).is_none());
-        let bad = [Measurement { t: 0.0, x: Real::NAN, y: 1.0, heading: None, cps: 5.0 }];
+        let bad = [Measurement {
+            t: 0.0,
+            x: Real::NAN,
+            y: 1.0,
+            heading: None,
+            cps: 5.0,
+        }];
         assert!(refine(&cfg, &bad, 500.0, &[]).is_none());
         // Three readings: too few to say much, but finite.
         let few: Vec<Measurement> = (0..3)
-            .map(|k| Measurement { t: k as Real, x: 5.0 + k as Real, y: 5.0, heading: None, cps: 1e9 })
+            .map(|k| Measurement {
+                t: k as Real,
+                x: 5.0 + k as Real,
+                y: 5.0,
+                heading: None,
+                cps: 1e9,
+            })
             .collect();
-        let r = refine(&cfg, &few, 500.0, &[Source { x: 6.0, y: 5.0, intensity: 1e12 }]).unwrap();
+        let r = refine(
+            &cfg,
+            &few,
+            500.0,
+            &[Source {
+                x: 6.0,
+                y: 5.0,
+                intensity: 1e12,
+            }],
+        )
+        .unwrap();
         assert!(r.background.is_finite() && r.log_likelihood.is_finite());
         for s in &r.sources {
             assert!(s.x.is_finite() && s.y.is_finite() && s.intensity.is_finite());

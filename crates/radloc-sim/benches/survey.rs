@@ -3,10 +3,10 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use radloc_core::Scenario;
-use radloc_planner::active::ActivePlanner;
-use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active, run_systematic};
 use radloc_core::physics::Source;
 use radloc_filter::{RefineConfig, refine};
+use radloc_planner::active::ActivePlanner;
+use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active, run_systematic};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -64,7 +64,10 @@ fn bench(c: &mut Criterion) {
             })
             .collect();
         g.bench_function(
-            format!("refinement of the {name} survey's {} readings", run.measurements.len()),
+            format!(
+                "refinement of the {name} survey's {} readings",
+                run.measurements.len()
+            ),
             |b| {
                 b.iter(|| {
                     black_box(

@@ -15,7 +15,10 @@ use rand::RngExt;
 fn refined_site() -> Scenario {
     Scenario::load(
         None,
-        &["filter.method=\"refined\"".into(), "filter.particles=3000".into()],
+        &[
+            "filter.method=\"refined\"".into(),
+            "filter.particles=3000".into(),
+        ],
     )
     .unwrap()
 }
@@ -39,15 +42,17 @@ fn refined_estimate_is_the_best_of_random_restarts() {
     let mut best_bg = 0.0;
     for _ in 0..20 {
         let starts: Vec<Source> = (0..3)
-            .map(|_| loop {
-                let x = rng.random_range(min.x..max.x);
-                let y = rng.random_range(min.y..max.y);
-                if cfg.region.in_boundary(radloc_core::math::Point::new(x, y)) {
-                    break Source {
-                        x,
-                        y,
-                        intensity: 10f64.powf(rng.random_range(2.5..4.5)),
-                    };
+            .map(|_| {
+                loop {
+                    let x = rng.random_range(min.x..max.x);
+                    let y = rng.random_range(min.y..max.y);
+                    if cfg.region.in_boundary(radloc_core::math::Point::new(x, y)) {
+                        break Source {
+                            x,
+                            y,
+                            intensity: 10f64.powf(rng.random_range(2.5..4.5)),
+                        };
+                    }
                 }
             })
             .collect();
@@ -77,7 +82,11 @@ fn refined_estimate_is_the_best_of_random_restarts() {
             .find(|e| (e.x - t.position.x).hypot(e.y - t.position.y) < 0.5)
             .unwrap_or_else(|| panic!("{} not refined: {:?}", t.label, r.sources));
         let err = (near.intensity - t.intensity).abs();
-        assert!(err < 4.0 * near.sd_intensity && err < 0.15 * t.intensity, "{}: {near:?}", t.label);
+        assert!(
+            err < 4.0 * near.sd_intensity && err < 0.15 * t.intensity,
+            "{}: {near:?}",
+            t.label
+        );
     }
 }
 
@@ -101,7 +110,11 @@ fn refinement_keeps_the_weak_source_in_active_surveys() {
         .unwrap();
         let m = out.metrics();
         for src in &m.sources {
-            assert!(src.localized_at_end, "run {run}: {} lost at the end", src.label);
+            assert!(
+                src.localized_at_end,
+                "run {run}: {} lost at the end",
+                src.label
+            );
         }
         assert_eq!(m.final_false_positives, 0, "run {run}");
         let bg = out.end.background_error;
