@@ -902,9 +902,10 @@ impl Scenario {
                 "paper" => FilterMethod::Paper,
                 "refined" => FilterMethod::Refined,
                 o => {
-                    return Err(invalid(format!(
-                        "filter.method must be \"paper\" or \"refined\", got {o:?}"
-                    )));
+                    return Err(invalid(
+                        "filter.method",
+                        format!("filter.method must be \"paper\" or \"refined\", got {o:?}"),
+                    ));
                 }
             },
             background_variation: non_negative(
