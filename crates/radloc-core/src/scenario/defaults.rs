@@ -127,6 +127,22 @@ pub const KEYS: &[TableDoc] = &[
                 "valid_variance",
                 "Variance (m²) under which an estimated source is valid, in both axes.",
             ),
+            (
+                "method",
+                "\"refined\": the filter, then a batch fit of every measurement at the end; \"paper\": the paper's filter alone.",
+            ),
+            (
+                "background_variation",
+                "σ_f (cps): the smooth background variation the refinement allows (0: a constant background).",
+            ),
+            (
+                "background_length",
+                "ℓ (m): the correlation length of that variation.",
+            ),
+            (
+                "refine_min_gain",
+                "Least gain (nats) of a source the refinement keeps (with the information criterion's 3/2 ln n).",
+            ),
         ],
     },
     TableDoc {
