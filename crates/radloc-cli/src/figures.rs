@@ -252,7 +252,7 @@ pub fn draw_survey(
             r.background,
             r.background_sd
         ));
-        let stem = dir.join("refined");
+        let stem = dir.figure("refined")?;
         let written = draw_snapshot(&snap, &stem, &opts)
             .with_context(|| format!("cannot draw {}", stem.display()))?;
         report_figs.push((
