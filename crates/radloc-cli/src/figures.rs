@@ -145,15 +145,7 @@ impl FigureObserver {
         }
         snap.trajectory = view.trajectory.iter().map(|p| p.position()).collect();
         snap.pose = view.trajectory.last().copied();
-        snap.estimates = view
-            .record
-            .sources
-            .iter()
-            .map(|s| Estimate {
-                position: Point::new(s.x, s.y),
-                valid: s.valid,
-            })
-            .collect();
+        snap.estimates = estimate_marks(view.record.sources.iter().map(|s| (s.x, s.y, s.valid)));
         snap.true_sources = self.truth.clone();
         snap.subgoal = view.record.subgoal.map(|k| CellSquare {
             centre: map.cells.centres()[k],
@@ -186,6 +178,16 @@ impl SurveyObserver for FigureObserver {
         }
         self.time_s += t0.elapsed().as_secs_f64();
     }
+}
+
+/// Estimate marks from (x, y, valid).
+fn estimate_marks(sources: impl Iterator<Item = (Real, Real, bool)>) -> Vec<Estimate> {
+    sources
+        .map(|(x, y, valid)| Estimate {
+            position: Point::new(x, y),
+            valid,
+        })
+        .collect()
 }
 
 fn caption_of(path: &Path) -> String {
@@ -237,14 +239,7 @@ pub fn draw_survey(
     // The refined estimate on the final snapshot's field.
     if let (Some(r), Some(last)) = (&run.refined, obs.snapshots.last()) {
         let mut snap = last.clone();
-        snap.estimates = r
-            .sources
-            .iter()
-            .map(|s| Estimate {
-                position: Point::new(s.x, s.y),
-                valid: s.valid,
-            })
-            .collect();
+        snap.estimates = estimate_marks(r.sources.iter().map(|s| (s.x, s.y, s.valid)));
         snap.subtitle = Some(format!(
             "refined: batch fit of {} readings, {} source(s), background {:.0} ± {:.0} cps",
             r.measurements,

@@ -108,10 +108,15 @@ pub fn print_summary(s: &Summary) -> Result<()> {
     outln!("modes      {}", modes.join(", "));
     outln!("cells      {}/{} visited", s.visited_cells, s.free_cells);
     outln!(
-        "estimate   E[r] = {:.3}, background {:.0} cps, {} source(s)",
+        "estimate   E[r] = {:.3}, background {:.0} cps, {} source(s){}",
         C(s.expected_source_count),
         C(s.estimated_background),
-        s.estimated_sources.len()
+        s.estimated_sources.len(),
+        if s.refined.is_some() {
+            " (refined; E[r] is the filter's)"
+        } else {
+            ""
+        }
     );
     if let Some(r) = &s.refined {
         outln!(
