@@ -18,7 +18,16 @@ fn check_scenario(file: Option<&str>, runs: u64) {
             .join("../../scenarios")
             .join(f)
     });
-    let s = Scenario::load(path.as_deref(), &["filter.particles=300".into()]).unwrap();
+    // The refinement runs after the last step and cannot move the robot:
+    // the paper's method keeps the test short.
+    let s = Scenario::load(
+        path.as_deref(),
+        &[
+            "filter.particles=300".into(),
+            "filter.method=\"paper\"".into(),
+        ],
+    )
+    .unwrap();
     let dt = s.detector.sample_period;
     let results: Vec<(u64, usize)> = (0..runs)
         .into_par_iter()
@@ -77,4 +86,9 @@ fn corridor_with_dead_end() {
 #[test]
 fn many_obstacles() {
     check_scenario(Some("many-obstacles.toml"), 200);
+}
+
+#[test]
+fn yard_with_close_sources() {
+    check_scenario(Some("yard.toml"), 200);
 }
