@@ -2,12 +2,13 @@
 //! N`): a random simple boundary, 0-15 obstacles and 0-6 sources, valid by
 //! construction and the same for the same seed.
 //!
-//! * The boundary is a star-shaped polygon: 5-12 vertices at sorted random
-//!   angles about the origin, no two more than 90° apart, at random radii
-//!   between 0.6 R and R, R between 6 and 16 m; simple because its vertices
-//!   are in angular order about a point of its kernel.
+//! * The boundary is a star-shaped polygon: 5-12 vertices at jittered,
+//!   increasing angles about the origin (neighbours 0.3-1.7 times the even
+//!   spacing apart, so under 123°), at random radii between 0.6 R and R, R
+//!   between 6 and 16 m; simple because its vertices are in angular order
+//!   about a point of its kernel.
 //! * Each obstacle is a convex polygon (3-6 vertices on a circle of radius
-//!   0.3-1.2 m at sorted angles), whose circle keeps [`CLEARANCE`] from the
+//!   0.3-1.2 m at jittered, increasing angles), whose circle keeps [`CLEARANCE`] from the
 //!   boundary and from every other obstacle's circle; so obstacles are
 //!   strictly inside, disjoint, and leave a gap a robot fits through.
 //! * An obstacle is kept only if the free cells (at the site's cell size)
@@ -72,28 +73,22 @@ fn rounded(p: Point) -> Point {
     Point::new(round_cm(p.x), round_cm(p.y))
 }
 
-/// `n` sorted angles in [0, 2π) with every gap (cyclically) within
-/// `min_gap..=max_gap`.
-fn sorted_angles(rng: &mut RadRng, n: usize, min_gap: Real, max_gap: Real) -> Vec<Real> {
-    loop {
-        let offset: Real = rng.random::<Real>() * TAU;
-        let mut a: Vec<Real> = (0..n).map(|_| rng.random::<Real>() * TAU).collect();
-        a.sort_by(Real::total_cmp);
-        let gaps_ok = (0..n).all(|i| {
-            let next = if i + 1 < n { a[i + 1] } else { a[0] + TAU };
-            let gap = next - a[i];
-            gap <= max_gap && gap >= min_gap
-        });
-        if gaps_ok {
-            return a.iter().map(|t| (t + offset) % TAU).collect();
-        }
-    }
+/// `n` increasing angles, each `jitter` (a fraction of the even spacing
+/// 2π/n, below 0.5) off the evenly spaced ones after a random rotation: the
+/// gaps between neighbours lie within (1 ± 2·jitter)·2π/n. Drawn directly,
+/// no rejection.
+fn spread_angles(rng: &mut RadRng, n: usize, jitter: Real) -> Vec<Real> {
+    let step = TAU / n as Real;
+    let offset = rng.random::<Real>() * TAU;
+    (0..n)
+        .map(|i| offset + (i as Real + rng.random_range(-jitter..=jitter)) * step)
+        .collect()
 }
 
 fn star_polygon(rng: &mut RadRng, n: usize, r_min: Real, r_max: Real) -> Vec<Point> {
-    let mut angles = sorted_angles(rng, n, 0.05, TAU / 4.0);
-    angles.sort_by(Real::total_cmp);
-    angles
+    // Gaps of 0.3-1.7 × 2π/n: under 123° at n = 5, so the origin is
+    // inside and the vertices are in angular order about it.
+    spread_angles(rng, n, 0.35)
         .iter()
         .map(|&t| {
             let r = r_min + (r_max - r_min) * rng.random::<Real>();
@@ -149,9 +144,8 @@ fn boundary_of(rng: &mut RadRng, cell_size: Real) -> Option<(Vec<Point>, Region)
 
 fn obstacle_ring(rng: &mut RadRng, c: Point, radius: Real) -> Vec<Point> {
     let m = rng.random_range(3..=6);
-    let mut angles = sorted_angles(rng, m, 0.5, TAU / 2.5);
-    angles.sort_by(Real::total_cmp);
-    angles
+    // Gaps of 0.5-1.5 × 2π/m: at most 180° (m = 3), never a sliver.
+    spread_angles(rng, m, 0.25)
         .iter()
         .map(|&t| rounded(c + Point::new(radius * t.cos(), radius * t.sin())))
         .collect()
@@ -308,6 +302,22 @@ mod tests {
     fn deterministic_and_seed_dependent() {
         assert_eq!(generate_toml(7), generate_toml(7));
         assert_ne!(generate_toml(7), generate_toml(8));
+    }
+
+    #[test]
+    fn angle_gaps_within_their_bounds() {
+        let mut rng = stream_rng(2, 0, Stream::Other);
+        for n in 3..=12 {
+            for _ in 0..200 {
+                let a = spread_angles(&mut rng, n, 0.35);
+                let step = TAU / n as Real;
+                for i in 0..n {
+                    let next = if i + 1 < n { a[i + 1] } else { a[0] + TAU };
+                    let gap = next - a[i];
+                    assert!(gap >= 0.3 * step - 1e-12 && gap <= 1.7 * step + 1e-12);
+                }
+            }
+        }
     }
 
     #[test]
