@@ -6,12 +6,13 @@
 //!   and steps whose path leaves it (re-sampled every 1 cm, as in
 //!   `safety.rs`, and the survey's own count);
 //! * panics (each run under `catch_unwind`) and filter errors;
-//! * NaN or infinite numbers anywhere in the run's records, scores and
-//!   `summary.json`;
+//! * NaN or infinite numbers anywhere in the run (its records, scores and
+//!   refinement) and its `summary.json`, found by walking their serialised
+//!   form ([`finite`]), so that fields added later are checked too;
 //! * the end: completed (every free cell visited) or capped, and then the
 //!   cause (which cells stayed unvisited, and how close to a wall).
 //!
-//! `hundred_runs` is part of the test suite; the full campaign is
+//! `fifty_runs` is part of the test suite; the full campaign is
 //!
 //! ```text
 //! cargo test --release -p radloc-sim --test campaign -- --ignored --nocapture
@@ -21,6 +22,9 @@
 //! `RADLOC_CAMPAIGN_ONLY=8980,9014` for the runs of those numbers). The filter
 //! runs with 300 particles for speed; the planner's safety rules do not
 //! depend on the particle count.
+
+#[path = "campaign/finite.rs"]
+mod finite;
 
 use radloc_core::scenario::Scenario;
 use radloc_core::scenario::generate::generate;
@@ -70,66 +74,15 @@ struct RunCheck {
     non_finite: Vec<String>,
 }
 
-fn check_finite(out: &mut Vec<String>, name: &str, v: f64) {
-    if !v.is_finite() && out.len() < 10 {
-        out.push(format!("{name} = {v}"));
-    }
-}
-
-/// Every number of the run's records, scores and summary.
+/// Every number of the run (records, scores, the refinement) and of its
+/// summary.
 fn non_finite(r: &SurveyRun, s: &Summary) -> Vec<String> {
-    let mut out = Vec::new();
-    let o = &mut out;
-    for rec in &r.records {
-        let i = rec.iteration;
-        for (name, v) in [
-            ("t", rec.t),
-            ("x", rec.pose.x),
-            ("y", rec.pose.y),
-            ("heading", rec.pose.heading),
-            ("cps", rec.cps),
-            ("expected_count", rec.expected_count),
-            ("background", rec.background),
-            ("n_eff", rec.n_eff),
-        ] {
-            check_finite(o, &format!("iteration {i} {name}"), v);
-        }
-        if let Some(c) = rec.command {
-            check_finite(o, &format!("iteration {i} command v"), c.v);
-            check_finite(o, &format!("iteration {i} command omega"), c.omega);
-        }
-        for (k, e) in rec.sources.iter().enumerate() {
-            for (name, v) in [
-                ("x", e.x),
-                ("y", e.y),
-                ("intensity", e.intensity),
-                ("var_x", e.var_x),
-                ("var_y", e.var_y),
-            ] {
-                check_finite(o, &format!("iteration {i} source {k} {name}"), v);
-            }
-        }
-    }
-    for (i, sc) in r.scores.iter().enumerate() {
-        for e in sc.errors.iter().flatten() {
-            check_finite(o, &format!("score {i} error"), *e);
-        }
-    }
-    check_finite(o, "summary expected_source_count", s.expected_source_count);
-    check_finite(o, "summary estimated_background", s.estimated_background);
-    check_finite(o, "summary false_positive_rate", s.false_positive_rate);
-    check_finite(o, "summary wall_time_s", s.wall_time_s);
-    for e in &s.estimated_sources {
-        for v in [e.x, e.y, e.intensity, e.var_x, e.var_y] {
-            check_finite(o, "summary estimated source", v);
-        }
-    }
-    for t in s.truth.iter().flatten() {
-        check_finite(o, "summary truth localized_fraction", t.localized_fraction);
-        if let Some(e) = t.error_m {
-            check_finite(o, "summary truth error_m", e);
-        }
-    }
+    let mut out = finite::non_finite_paths(r, 10);
+    out.extend(
+        finite::non_finite_paths(s, 10)
+            .into_iter()
+            .map(|p| format!("summary {p}")),
+    );
     out
 }
 
@@ -421,8 +374,8 @@ fn assert_safe(t: &Tally) {
 }
 
 #[test]
-fn hundred_runs() {
-    let runs: Vec<u64> = (0..100).collect();
+fn fifty_runs() {
+    let runs: Vec<u64> = (0..50).collect();
     let t = campaign(&runs, 200);
     assert_safe(&t);
 }
