@@ -2,7 +2,8 @@
 
 use crate::align::{ReferenceMatch, align_subset, align_subset_cached, moments};
 use crate::particles::ParticleSet;
-use radloc_core::math::Real;
+use radloc_core::math::{Point, Real};
+use radloc_core::physics::source_rate;
 use serde::{Deserialize, Serialize};
 
 /// Weight under which a source count is taken to hold no weight.
@@ -39,6 +40,21 @@ impl Estimate {
     /// The valid hypotheses.
     pub fn valid_sources(&self) -> impl Iterator<Item = &EstimatedSource> {
         self.sources.iter().filter(|s| s.valid)
+    }
+
+    /// The true rate (cps, no dead time) the estimate predicts at `p` for a
+    /// detector at `height`: its background and its valid sources.
+    pub fn predicted_rate(&self, p: Point, height: Real) -> Real {
+        self.background
+            + self
+                .valid_sources()
+                .map(|s| source_rate(s.intensity, p.dist2(Point::new(s.x, s.y)), height))
+                .sum::<Real>()
+    }
+
+    /// Positions of the valid sources (the sources found).
+    pub fn found_positions(&self) -> Vec<Point> {
+        self.valid_sources().map(|s| Point::new(s.x, s.y)).collect()
     }
 }
 

@@ -15,6 +15,7 @@
 //! Thrun, Burgard & Fox, *Probabilistic Robotics* (2005).
 
 pub mod align;
+pub mod detection;
 pub mod estimate;
 pub mod filter;
 pub mod particles;
@@ -24,6 +25,7 @@ pub mod resample;
 pub mod simd;
 pub mod view32;
 
+pub use detection::{DetectionConfig, DetectionMap, DetectionSummary};
 pub use estimate::{Estimate, EstimatedSource};
 pub use filter::{FilterConfig, FilterError, ParticleFilter, StepInfo, draw_prior};
 pub use particles::ParticleSet;

@@ -96,6 +96,8 @@ fn bench(c: &mut Criterion) {
         step: &step,
         pose,
         visits: &visited,
+        detection: None,
+        investigate: &[],
     };
     // Each iteration decides with a fresh planner: no sub-goal kept.
     let mut decision = |name: &str, world: &World<'_>, mode: Mode| {
@@ -116,6 +118,8 @@ fn bench(c: &mut Criterion) {
     let local = World {
         step: &low,
         visits: &unvisited,
+        detection: None,
+        investigate: &[],
         ..world
     };
     decision("decision, local N=1e4", &local, Mode::Local);

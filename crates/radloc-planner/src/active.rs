@@ -54,6 +54,7 @@
 //! cell", visited or not), [`TargetRule::Cheapest`] and
 //! [`TargetRule::CuriosityPerCost`] are study options.
 
+use crate::coverage::{self, CoverageModel, CoverageTarget, MIN_VALUE};
 use crate::global::{self, GlobalOptions, NextBest, TargetRule};
 use crate::local;
 use crate::navigation::{Field, NavGrid};
@@ -62,6 +63,7 @@ use crate::safety::{self, Candidate};
 use crate::switch::{self, SwitchReason};
 use crate::world::{Command, Decision, Map, Mode, Planner, World};
 use radloc_core::math::{Point, Real};
+use radloc_core::scenario::PlannerKindParam;
 use radloc_filter::View32;
 
 /// Where the global planner steers when the straight segment to the
@@ -101,6 +103,8 @@ pub struct DecisionInfo {
     pub next_best: Option<NextBest>,
     /// Whether the curiosity was computed this step.
     pub curiosity_computed: bool,
+    /// The detection planner's choice of sub-goal (when made this step).
+    pub coverage: Option<CoverageTarget>,
 }
 
 /// Counters over a survey.
@@ -126,6 +130,7 @@ pub struct ActiveStats {
 /// ```
 #[derive(Debug, Clone)]
 pub struct ActivePlanner {
+    kind: PlannerKindParam,
     steering: Steering,
     /// Longest distance (m) from the robot to the steering point; None: no limit.
     carrot: Option<Real>,
@@ -135,6 +140,10 @@ pub struct ActivePlanner {
     nav: Option<NavGrid>,
     field: Option<Field>,
     subgoal: Option<usize>,
+    /// The detection planner's last choice.
+    info_coverage: Option<CoverageTarget>,
+    /// A point to steer at instead of the sub-goal cell's centre.
+    goal_point: Option<Point>,
     last_mode: Option<Mode>,
     /// Curiosity per free cell, from the last sub-goal choice.
     curiosity: Vec<Real>,
@@ -159,6 +168,7 @@ pub const DEFAULT_CURIOSITY_TIE: Real = 0.01;
 impl Default for ActivePlanner {
     fn default() -> Self {
         Self {
+            kind: PlannerKindParam::Paper,
             steering: Steering::default(),
             carrot: Some(DEFAULT_CARROT),
             target: TargetRule::default(),
@@ -167,6 +177,8 @@ impl Default for ActivePlanner {
             nav: None,
             field: None,
             subgoal: None,
+            info_coverage: None,
+            goal_point: None,
             last_mode: None,
             curiosity: Vec::new(),
             view: View32::default(),
@@ -190,6 +202,7 @@ impl ActivePlanner {
     pub fn from_params(p: &radloc_core::scenario::PlannerParams) -> Self {
         use radloc_core::scenario::{SteeringRule, TargetRule as T};
         Self::new()
+            .with_kind(p.kind)
             .with_target_rule(match p.target {
                 T::MostCurious => TargetRule::MostCurious,
                 T::MostCuriousAny => TargetRule::MostCuriousAny,
@@ -222,6 +235,13 @@ impl ActivePlanner {
     /// point is pulled in along the (free) segment to it. None: no limit.
     pub fn with_carrot(mut self, carrot: Option<Real>) -> Self {
         self.carrot = carrot;
+        self
+    }
+
+    /// Chooses the planner: the paper's, or targets by the detection-limit
+    /// map ([`coverage`]; no local planner, no switch).
+    pub fn with_kind(mut self, kind: PlannerKindParam) -> Self {
+        self.kind = kind;
         self
     }
 
@@ -269,10 +289,63 @@ impl ActivePlanner {
         self.stats
     }
 
+    /// The detection planner's sub-goal: kept until the robot enters its
+    /// cell or a visit there is worth nothing any more, then chosen again
+    /// ([`coverage::coverage_target`]).
+    fn coverage_subgoal(&mut self, world: &World<'_>) {
+        let map = world.map;
+        let robot = world.pose.position();
+        self.goal_point = None;
+        // Candidate sources to look at from close by come first (the
+        // detection stop's check), the nearest one.
+        if let Some(&p) = world
+            .investigate
+            .iter()
+            .min_by(|a, b| robot.dist2(**a).total_cmp(&robot.dist2(**b)))
+        {
+            self.subgoal = map
+                .cells
+                .free_cell_of(p)
+                .or_else(|| map.cells.nearest_free(p));
+            if map.cells.free_cell_of(p).is_some() {
+                self.goal_point = Some(p);
+            }
+            self.info_coverage = None;
+            return;
+        }
+        let Some(det) = world.detection else {
+            self.subgoal = None;
+            return;
+        };
+        let keep = match (self.subgoal, self.info_coverage) {
+            (Some(g), Some(t)) if t.cell == g && map.cells.free_cell_of(robot) != Some(g) => {
+                if t.value > 0.0 {
+                    CoverageModel::new(map, det, world.estimate).value(g) >= MIN_VALUE
+                } else {
+                    !world.visits.is_visited(g)
+                }
+            }
+            _ => false,
+        };
+        if !keep {
+            let t = coverage::coverage_target(map, det, world.estimate, world.visits, robot);
+            self.subgoal = t.map(|t| t.cell);
+            if t.is_some() {
+                self.stats.subgoals += 1;
+            }
+            self.info.coverage = t;
+            self.info_coverage = t;
+        }
+    }
+
     /// Keeps or chooses the sub-goal; returns the steering point.
     fn global_target(&mut self, world: &World<'_>) -> Option<Point> {
         let map = world.map;
         let robot = world.pose.position();
+        if self.kind == PlannerKindParam::Detection {
+            self.coverage_subgoal(world);
+            return self.steer_to_subgoal(world);
+        }
         let resumed = self.last_mode != Some(Mode::Global);
         let keep = !resumed
             && self.subgoal.is_some_and(|g| {
@@ -308,10 +381,18 @@ impl ActivePlanner {
             }
             self.info.next_best = nb;
         }
+        self.steer_to_subgoal(world)
+    }
+
+    /// The steering point towards the sub-goal (look-ahead, carrot).
+    fn steer_to_subgoal(&mut self, world: &World<'_>) -> Option<Point> {
+        let map = world.map;
+        let robot = world.pose.position();
         let g = self.subgoal?;
-        let steer = match self.steering {
-            Steering::NextCell => global::steering_point(map, robot, g, &self.curiosity),
-            Steering::Lookahead => self.lookahead(world, g),
+        let steer = match (self.steering, self.goal_point) {
+            (Steering::NextCell, _) => global::steering_point(map, robot, g, &self.curiosity),
+            (Steering::Lookahead, Some(p)) => self.lookahead_to(world, p),
+            (Steering::Lookahead, None) => self.lookahead_to(world, map.cells.centres()[g]),
         };
         let steer = match self.carrot {
             Some(l) if robot.dist(steer) > l => robot + (steer - robot) * (l / robot.dist(steer)),
@@ -321,12 +402,12 @@ impl ActivePlanner {
         Some(steer)
     }
 
-    /// The look-ahead point towards sub-goal `g`'s centre; the navigation
-    /// grid is built at the first need, the distance field once per goal.
-    fn lookahead(&mut self, world: &World<'_>, g: usize) -> Point {
+    /// The look-ahead point towards `goal` (a sub-goal's centre); the
+    /// navigation grid is built at the first need, the distance field once
+    /// per goal.
+    fn lookahead_to(&mut self, world: &World<'_>, goal: Point) -> Point {
         let map = world.map;
         let robot = world.pose.position();
-        let goal = map.cells.centres()[g];
         if map.region.segment_is_free(robot, goal) {
             return goal;
         }
@@ -354,10 +435,19 @@ impl Planner for ActivePlanner {
         self.info.steer = None;
         self.info.next_best = None;
         self.info.curiosity_computed = false;
+        self.info.coverage = None;
 
-        let reason = switch::switch(map, pose.position(), world.visits, world.step);
-        self.info.reason = Some(reason);
-        let mode = reason.mode();
+        let mode = match self.kind {
+            PlannerKindParam::Paper => {
+                let reason = switch::switch(map, pose.position(), world.visits, world.step);
+                self.info.reason = Some(reason);
+                reason.mode()
+            }
+            PlannerKindParam::Detection => {
+                self.info.reason = None;
+                Mode::Global
+            }
+        };
         let steer = match mode {
             Mode::Global => self.global_target(world),
             _ => None,
@@ -503,6 +593,8 @@ mod tests {
                 step: &st,
                 pose,
                 visits: v,
+                detection: None,
+                investigate: &[],
             };
             planner.clone().decide(&w)
         };
@@ -553,6 +645,8 @@ mod tests {
                 step: &st,
                 pose: Pose::new(c.x - 1.2, c.y + 0.3, 0.4),
                 visits: &visits,
+                detection: None,
+                investigate: &[],
             };
             let d = planner.decide(&w);
             let info = planner.last_info();

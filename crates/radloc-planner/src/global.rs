@@ -256,6 +256,12 @@ fn costs_from(
     (g, parent)
 }
 
+/// Path costs (m, plain distances over the cell graph) from free cell
+/// `start` to every free cell; infinite where unreachable.
+pub fn costs_from_start(cells: &CellGrid, start: usize, eight: bool) -> Vec<Real> {
+    costs_from(cells, &vec![0.0; cells.len()], start, eight).0
+}
+
 /// The path from `start` to `goal` along a search's parent pointers.
 fn path_from_parents(parent: &[usize], start: usize, goal: usize) -> Vec<usize> {
     let mut path = vec![goal];

@@ -9,6 +9,7 @@
 //! better planner can be added beside this one and compared in a study.
 
 pub mod active;
+pub mod coverage;
 pub mod global;
 pub mod kinematics;
 pub mod local;

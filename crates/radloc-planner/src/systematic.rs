@@ -633,11 +633,9 @@ mod tests {
 
     fn survey() -> SurveyParams {
         SurveyParams {
-            cell_size: 3.0,
-            min_samples_per_cell: 3,
             line_spacing: 1.0,
             speed: 0.6,
-            max_iterations: 0,
+            ..Scenario::reference_site().survey
         }
     }
 

@@ -5,7 +5,7 @@
 use radloc_core::geometry::{CellGrid, Region};
 use radloc_core::math::{Point, Pose, Real};
 use radloc_core::scenario::{DetectorParams, PlannerParams, RobotParams, Scenario, SurveyParams};
-use radloc_filter::{Estimate, ParticleFilter, StepInfo};
+use radloc_filter::{DetectionMap, Estimate, ParticleFilter, StepInfo};
 use serde::{Deserialize, Serialize};
 
 /// The static map and parameters shared by all planners of a survey.
@@ -133,6 +133,11 @@ pub struct World<'a> {
     /// The robot's pose where the measurement was taken.
     pub pose: Pose,
     pub visits: &'a Visits,
+    /// The detection-limit map of the measurements so far, when kept.
+    pub detection: Option<&'a DetectionMap>,
+    /// Candidate sources to look at from close by before the survey may
+    /// end (`survey.stop = "detection"`); empty otherwise.
+    pub investigate: &'a [Point],
 }
 
 /// A planner: chooses the next command.

@@ -155,6 +155,8 @@ fn run_with(s: &Scenario, seed: u64, hook: &mut dyn FnMut(usize, &ParticleFilter
             step: &step,
             pose,
             visits: &visits,
+            detection: None,
+            investigate: &[],
         });
         let el = t0.elapsed();
         if planner.last_info().curiosity_computed {

@@ -4,11 +4,55 @@
 //! the replay of a recorded survey and the live robot mode all drive
 //! [`Engine::step`]; none has its own copy of the loop.
 
-use radloc_core::math::Pose;
+use radloc_core::math::{Point, Pose, Real};
 use radloc_core::measurement::Measurement;
+use radloc_core::physics::Source;
 use radloc_core::rng::RadRng;
-use radloc_core::scenario::Scenario;
-use radloc_filter::{Estimate, FilterConfig, FilterError, ParticleFilter, StepInfo};
+use radloc_core::scenario::{Scenario, StopRule};
+use radloc_filter::{
+    DetectionConfig, DetectionMap, Estimate, FilterConfig, FilterError, ParticleFilter,
+    RefineConfig, StepInfo, refine,
+};
+
+/// A candidate source is checked when a reading is taken within this
+/// distance of it (m).
+pub const CHECK_RADIUS: Real = 1.5;
+
+/// A candidate whose position sd (the larger of x and y) is at most this
+/// (m) is settled once a reading is within [`CHECK_RADIUS`] of it.
+pub const SETTLED_SD: Real = 0.1;
+
+/// Otherwise it is settled when the refinement before had a candidate
+/// within this distance of it (m).
+pub const STABLE_SHIFT: Real = 0.5;
+
+/// A candidate the robot has steered at for this many iterations without
+/// a reading within [`CHECK_RADIUS`] counts as checked (it may lie where
+/// the robot cannot go).
+pub const CHECK_PATIENCE: usize = 40;
+
+/// The check of `survey.stop = "detection"` (beyond the paper): when the
+/// map is at the target everywhere, the refinement is run on the
+/// measurements so far, and the survey ends only once a reading has been
+/// taken within [`CHECK_RADIUS`] of every source it finds and a refinement
+/// after the last such reading agrees. A source barely above the limit is
+/// detected, but its first fit can sit metres off; one look from close by
+/// pins it.
+#[derive(Debug, Clone, Default)]
+struct Confirm {
+    measurements: Vec<Measurement>,
+    /// Candidate positions and whether they are checked.
+    candidates: Vec<(Point, bool)>,
+    /// The candidates of the refinement before.
+    previous: Vec<Point>,
+    /// Measurements held at the last refinement (None: never run).
+    refined_at: Option<usize>,
+    /// Measurements held when the last candidate was checked.
+    checked_at: usize,
+    /// Iterations spent steering at the current candidate.
+    chasing: usize,
+    refinements: usize,
+}
 use radloc_planner::{Decision, Map, Planner, Visits, World};
 
 /// The result of one step.
@@ -22,6 +66,11 @@ pub struct Outcome {
     pub decision: Option<Decision>,
     /// Every free cell visited after this step.
     pub all_visited: bool,
+    /// Free, unmasked points of the detection-limit map still above
+    /// `survey.detect_intensity` after this step.
+    pub points_above_target: usize,
+    /// The survey's stop rule holds after this step (`survey.stop`).
+    pub done: bool,
 }
 
 /// Filter + visit counting + optional planner.
@@ -30,6 +79,11 @@ pub struct Engine {
     filter: ParticleFilter,
     planner: Option<Box<dyn Planner>>,
     visits: Visits,
+    detection: DetectionMap,
+    stop: StopRule,
+    target: Real,
+    refine_cfg: RefineConfig,
+    confirm: Confirm,
 }
 
 impl Engine {
@@ -42,7 +96,112 @@ impl Engine {
             map,
             planner,
             visits,
+            detection: DetectionMap::new(DetectionConfig::from_scenario(scenario)),
+            stop: scenario.survey.stop,
+            target: scenario.survey.detect_intensity,
+            refine_cfg: RefineConfig::from_scenario(scenario),
+            confirm: Confirm::default(),
         }
+    }
+
+    /// Sources of the last check refinement not yet looked at from close by.
+    pub fn unchecked_candidates(&self) -> Vec<Point> {
+        self.confirm
+            .candidates
+            .iter()
+            .filter(|c| !c.1)
+            .map(|c| c.0)
+            .collect()
+    }
+
+    /// Refinements run by the detection stop's check so far.
+    pub fn check_refinements(&self) -> usize {
+        self.confirm.refinements
+    }
+
+    /// The detection stop's check after measurement `z` (see [`Confirm`]).
+    fn detection_done(&mut self, z: &Measurement, estimate: &Estimate, map_done: bool) -> bool {
+        let c = &mut self.confirm;
+        c.measurements.push(*z);
+        let n = c.measurements.len();
+        let mut newly = false;
+        for cand in c.candidates.iter_mut().filter(|c| !c.1) {
+            if cand.0.dist(z.position()) <= CHECK_RADIUS {
+                cand.1 = true;
+                newly = true;
+            }
+        }
+        if c.candidates.iter().any(|c| !c.1) {
+            c.chasing += 1;
+            if c.chasing > CHECK_PATIENCE {
+                // Give up on the nearest unchecked one.
+                if let Some(cand) = c
+                    .candidates
+                    .iter_mut()
+                    .filter(|c| !c.1)
+                    .min_by(|a, b| a.0.dist(z.position()).total_cmp(&b.0.dist(z.position())))
+                {
+                    cand.1 = true;
+                    newly = true;
+                }
+            }
+        }
+        if newly {
+            c.checked_at = n;
+            c.chasing = 0;
+        }
+        if !map_done {
+            return false;
+        }
+        let all_checked = c.candidates.iter().all(|c| c.1);
+        let stale = c.refined_at.is_none_or(|r| r < c.checked_at);
+        if all_checked && stale {
+            let starts: Vec<Source> = estimate
+                .sources
+                .iter()
+                .map(|s| Source {
+                    x: s.x,
+                    y: s.y,
+                    intensity: s.intensity,
+                })
+                .collect();
+            c.refinements += 1;
+            c.refined_at = Some(n);
+            let found: Vec<(Point, Real)> = refine(
+                &self.refine_cfg,
+                &c.measurements,
+                estimate.background,
+                &starts,
+            )
+            .map(|r| {
+                r.valid_sources()
+                    .map(|s| (Point::new(s.x, s.y), s.sd_x.max(s.sd_y)))
+                    .collect()
+            })
+            .unwrap_or_default();
+            let previous = std::mem::take(&mut c.previous);
+            c.candidates = found
+                .iter()
+                .map(|&(p, sd)| {
+                    let near = c
+                        .measurements
+                        .iter()
+                        .any(|m| m.position().dist(p) <= CHECK_RADIUS);
+                    let settled =
+                        sd <= SETTLED_SD || previous.iter().any(|q| q.dist(p) <= STABLE_SHIFT);
+                    (p, near && settled)
+                })
+                .collect();
+            c.previous = found.iter().map(|f| f.0).collect();
+            c.chasing = 0;
+            return c.candidates.iter().all(|c| c.1);
+        }
+        all_checked && !stale
+    }
+
+    /// The detection-limit map of the measurements so far.
+    pub fn detection(&self) -> &DetectionMap {
+        &self.detection
     }
 
     pub fn map(&self) -> &Map {
@@ -67,6 +226,17 @@ impl Engine {
         let cell = self.map.cells.free_cell_of(z.position());
         self.visits.record(cell);
         let estimate = self.filter.estimate();
+        let height = self.map.detector.height;
+        self.detection
+            .add(z.position(), estimate.predicted_rate(z.position(), height));
+        let found = estimate.found_positions();
+        let points_above_target = self.detection.points_above(self.target, &found);
+        let all_visited = self.visits.all_visited();
+        let done = match self.stop {
+            StopRule::Cells => all_visited,
+            StopRule::Detection => self.detection_done(z, &estimate, points_above_target == 0),
+        };
+        let investigate = self.unchecked_candidates();
         let decision = self.planner.as_mut().map(|p| {
             p.decide(&World {
                 map: &self.map,
@@ -75,6 +245,8 @@ impl Engine {
                 step: &info,
                 pose,
                 visits: &self.visits,
+                detection: Some(&self.detection),
+                investigate: &investigate,
             })
         });
         Ok(Outcome {
@@ -82,7 +254,9 @@ impl Engine {
             estimate,
             cell,
             decision,
-            all_visited: self.visits.all_visited(),
+            all_visited,
+            points_above_target,
+            done,
         })
     }
 }

@@ -407,12 +407,12 @@ pub fn run_active(
             record: &rec,
             outcome: &o,
             trajectory: &trajectory,
-            last: o.all_visited || it + 1 == cap,
+            last: o.done || it + 1 == cap,
         });
         records.push(rec);
         measurements.push(z);
         last_estimate = Some(o.estimate);
-        if o.all_visited {
+        if o.done {
             completed = true;
             break;
         }

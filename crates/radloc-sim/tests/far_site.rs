@@ -103,6 +103,8 @@ impl SurveyObserver for Twins {
                 step: &step,
                 pose: Pose::new(pose.x + d.x, pose.y + d.y, pose.heading),
                 visits: v.engine.visits(),
+                detection: None,
+                investigate: &[],
             };
             let dec = planner.decide(&world);
             let cur = planner

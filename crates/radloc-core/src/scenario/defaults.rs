@@ -92,6 +92,26 @@ pub const KEYS: &[TableDoc] = &[
                 "max_iterations",
                 "Iteration cap of an active survey; 0: 4 × the systematic survey's samples.",
             ),
+            (
+                "stop",
+                "When an active survey ends: \"cells\" (every free cell visited, the paper's) or \"detection\" (the detection limit at or below detect_intensity over the free region).",
+            ),
+            (
+                "detect_intensity",
+                "Target detection limit (cps at 1 m) of survey.stop = \"detection\" and of the map's area fraction.",
+            ),
+            (
+                "detect_confidence",
+                "Probability of detection the detection limits are stated at.",
+            ),
+            (
+                "detect_grid",
+                "Grid spacing of the detection-limit map (m); 0: automatic (0.5 m, coarser on large sites).",
+            ),
+            (
+                "detect_exclusion",
+                "Points this close to a found source are masked in the detection-limit map (m).",
+            ),
         ],
     },
     TableDoc {
@@ -149,6 +169,10 @@ pub const KEYS: &[TableDoc] = &[
         table: "planner",
         about: "The active planner: local entropy planner, global curiosity planner, the switch.",
         keys: &[
+            (
+                "kind",
+                "\"paper\": the paper's planner (entropy, curiosity, switch); \"detection\": targets by the detection-limit map, no local planner.",
+            ),
             (
                 "switch_threshold",
                 "Switch threshold ŵ_thr on the relative mean unnormalised weight.",

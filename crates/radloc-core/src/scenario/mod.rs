@@ -135,6 +135,38 @@ pub struct SurveyParams {
     pub speed: Real,
     /// 0: 4 × the systematic survey's sample count.
     pub max_iterations: usize,
+    pub stop: StopRule,
+    /// Target detection limit (cps at 1 m).
+    pub detect_intensity: Real,
+    /// Probability of detection the limits are stated at (0.5 to 0.999 999).
+    pub detect_confidence: Real,
+    /// Grid spacing of the detection-limit map (m); 0: automatic.
+    pub detect_grid: Real,
+    /// Masking radius around found sources in the map (m).
+    pub detect_exclusion: Real,
+}
+
+/// When an active survey ends (besides the iteration cap).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StopRule {
+    /// The paper's: every free cell holds s_min samples.
+    Cells,
+    /// The detection limit is at or below `survey.detect_intensity` over
+    /// the free region.
+    Detection,
+}
+
+/// Which active planner drives the robot.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlannerKindParam {
+    /// The paper's: entropy-based local planner, curiosity-based global
+    /// planner and the switch between them.
+    Paper,
+    /// Global targets by the detection-limit map: the free cell whose
+    /// visit lowers the map most per metre of path; no local planner.
+    Detection,
 }
 
 /// How newborn source intensities are proposed (algorithm.md §3.5 step 5).
@@ -218,6 +250,7 @@ pub enum SteeringRule {
 
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct PlannerParams {
+    pub kind: PlannerKindParam,
     pub switch_threshold: Real,
     pub boundary_radius: Real,
     pub obstacle_radius: Real,
@@ -812,6 +845,32 @@ impl Scenario {
             line_spacing: positive("survey.line_spacing", s.line_spacing)?,
             speed: positive("survey.speed", s.speed)?,
             max_iterations: s.max_iterations,
+            stop: match s.stop.as_str() {
+                "cells" => StopRule::Cells,
+                "detection" => StopRule::Detection,
+                o => {
+                    return Err(invalid(
+                        "survey.stop",
+                        format!("survey.stop must be \"cells\" or \"detection\", got {o:?}"),
+                    ));
+                }
+            },
+            detect_intensity: positive("survey.detect_intensity", s.detect_intensity)?,
+            detect_confidence: {
+                let c = s.detect_confidence;
+                if !(0.5..=0.999_999).contains(&c) {
+                    return Err(invalid(
+                        "survey.detect_confidence",
+                        format!(
+                            "survey.detect_confidence must be between 0.5 and 0.999999, got {}",
+                            Compact(c)
+                        ),
+                    ));
+                }
+                c
+            },
+            detect_grid: non_negative("survey.detect_grid", s.detect_grid)?,
+            detect_exclusion: non_negative("survey.detect_exclusion", s.detect_exclusion)?,
         };
 
         let f = &raw.filter;
@@ -946,6 +1005,16 @@ impl Scenario {
                 }
             },
             path_check_step: positive("planner.path_check_step", p.path_check_step)?,
+            kind: match p.kind.as_str() {
+                "paper" => PlannerKindParam::Paper,
+                "detection" => PlannerKindParam::Detection,
+                o => {
+                    return Err(invalid(
+                        "planner.kind",
+                        format!("planner.kind must be \"paper\" or \"detection\", got {o:?}"),
+                    ));
+                }
+            },
             target: match p.target.as_str() {
                 "most-curious" => TargetRule::MostCurious,
                 "most-curious-any" => TargetRule::MostCuriousAny,

@@ -152,6 +152,18 @@ pub struct RawSurvey {
     pub speed: f64,
     /// Iteration cap of an active survey; 0 = 4 × the systematic sample count.
     pub max_iterations: usize,
+    /// When an active survey ends: "cells" (every free cell visited) or
+    /// "detection" (the detection limit at or below `detect_intensity`
+    /// over the free region).
+    pub stop: String,
+    /// Target detection limit (cps at 1 m).
+    pub detect_intensity: f64,
+    /// Probability of detection the limit is stated at.
+    pub detect_confidence: f64,
+    /// Grid spacing of the detection-limit map (m); 0: automatic.
+    pub detect_grid: f64,
+    /// Points this close to a found source are masked in the map (m).
+    pub detect_exclusion: f64,
 }
 
 impl Default for RawSurvey {
@@ -162,6 +174,11 @@ impl Default for RawSurvey {
             line_spacing: 1.0,
             speed: 0.6,
             max_iterations: 0,
+            stop: "cells".into(),
+            detect_intensity: 1000.0,
+            detect_confidence: 0.95,
+            detect_grid: 0.0,
+            detect_exclusion: 1.0,
         }
     }
 }
@@ -236,6 +253,9 @@ impl Default for RawFilter {
 #[derive(Debug, Clone, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawPlanner {
+    /// "paper": the paper's active planner (entropy, curiosity, switch);
+    /// "detection": the global target by the detection-limit map.
+    pub kind: String,
     /// Switch threshold ŵ_thr on the relative mean unnormalised weight.
     pub switch_threshold: f64,
     /// Repulsion radius of the outer boundary R_R (m).
@@ -273,6 +293,7 @@ pub struct RawPlanner {
 impl Default for RawPlanner {
     fn default() -> Self {
         Self {
+            kind: "paper".into(),
             switch_threshold: 0.35,
             boundary_radius: 1.5,
             obstacle_radius: 1.0,

@@ -1,0 +1,618 @@
+//! The detection-limit map (beyond the paper): for every point of the free
+//! region, the weakest source (cps at 1 m) that the measurements taken so
+//! far would have revealed there with a stated probability, given the
+//! background and the sources already found. It is what a clearance survey
+//! can sign: "no source stronger than X is left at this point, at 95 %".
+//!
+//! **Model.** A source of intensity q at point p adds q·a_i(p) to the
+//! detected rate of reading i, to first order, with
+//!
+//! ```text
+//! a_i(p) = e^(−τλ_i) (1 − τλ_i) / (d_i(p)² + D²)
+//! ```
+//!
+//! (the paralyzable counter's slope at the reading's true rate λ_i times the
+//! geometric factor of [`physics`](radloc_core::physics)). With the reading
+//! variances V_i ([`reading_variance`]: the counter's own plus a white
+//! over-dispersion), the best estimate of q at p has standard deviation
+//! σ_q(p) = 1/√S(p), with the information S(p) = Σ_i a_i(p)² / V_i.
+//!
+//! **Decision rule.** The refinement ([`refine`](crate::refine)) adds a
+//! source when it gains at least G nats, G = max(3/2 ln n, `min_gain`); a
+//! source exactly at p gains z²/2 with z = q̂/σ_q ~ N(q/σ_q, 1). It is
+//! detected with probability at least `confidence` when
+//!
+//! ```text
+//! q ≥ L(p) = (√(2G) + z_c) · σ_q(p),   z_c = Φ⁻¹(confidence)
+//! ```
+//!
+//! (Currie's detection limit, with the critical level set by the
+//! refinement's own threshold). With G = 12 nats and 95 %, L = 6.54 σ_q.
+//!
+//! **Found sources.** Their counts enter through λ_i (larger variance, lower
+//! slope near them). Points within `exclusion` (m) of a found source are
+//! masked: a second source that close is not told apart from the first.
+//!
+//! **Incremental.** [`DetectionMap::add`] adds one reading's information to
+//! the grid points within `cutoff` of it (O(points in a disc)); the limit
+//! of every point is read off at any time.
+
+use crate::refine::reading_variance;
+use radloc_core::Region;
+use radloc_core::math::{Point, Real};
+use serde::{Deserialize, Serialize};
+
+/// Information of a reading is added only within this distance (m): at
+/// 15 m a reading's a² is 2·10⁻⁵ of its value at 1 m.
+pub const DEFAULT_CUTOFF: Real = 15.0;
+
+/// Largest number of grid points of a map; a larger site gets a coarser grid.
+pub const MAX_POINTS: usize = 200_000;
+
+/// Φ⁻¹(p), the standard normal quantile, for 0 < p < 1 (Acklam's rational
+/// approximation: relative error below 1.15e-9).
+pub fn normal_quantile(p: Real) -> Real {
+    const A: [Real; 6] = [
+        -3.969_683_028_665_376e1,
+        2.209_460_984_245_205e2,
+        -2.759_285_104_469_687e2,
+        1.383_577_518_672_69e2,
+        -3.066_479_806_614_716e1,
+        2.506_628_277_459_239,
+    ];
+    const B: [Real; 5] = [
+        -5.447_609_879_822_406e1,
+        1.615_858_368_580_409e2,
+        -1.556_989_798_598_866e2,
+        6.680_131_188_771_972e1,
+        -1.328_068_155_288_572e1,
+    ];
+    const C: [Real; 6] = [
+        -7.784_894_002_430_293e-3,
+        -3.223_964_580_411_365e-1,
+        -2.400_758_277_161_838,
+        -2.549_732_539_343_734,
+        4.374_664_141_464_968,
+        2.938_163_982_698_783,
+    ];
+    const D: [Real; 4] = [
+        7.784_695_709_041_462e-3,
+        3.224_671_290_700_398e-1,
+        2.445_134_137_142_996,
+        3.754_408_661_907_416,
+    ];
+    if p.is_nan() || p <= 0.0 {
+        return Real::NEG_INFINITY;
+    }
+    if p >= 1.0 {
+        return Real::INFINITY;
+    }
+    let lo = 0.02425;
+    if p < lo {
+        let q = (-2.0 * p.ln()).sqrt();
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    } else if p <= 1.0 - lo {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    } else {
+        let q = (-2.0 * (1.0 - p).ln()).sqrt();
+        -(((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    }
+}
+
+/// What the map needs to know.
+#[derive(Debug, Clone)]
+pub struct DetectionConfig {
+    pub region: Region,
+    /// Detector height D (m).
+    pub height: Real,
+    /// Dead time τ (s).
+    pub dead_time: Real,
+    /// Sample period Δt (s).
+    pub sample_period: Real,
+    /// Probability of detection the limit is stated at (e.g. 0.95).
+    pub confidence: Real,
+    /// The refinement's floor of the gain a source must bring (nats).
+    pub min_gain: Real,
+    /// Grid spacing (m); 0: automatic ([`auto_grid`]).
+    pub grid: Real,
+    /// Points this close to a found source are masked (m).
+    pub exclusion: Real,
+    /// White over-dispersion σ_w² of the readings (cps²).
+    pub white_var: Real,
+    /// Readings add information only within this distance (m).
+    pub cutoff: Real,
+}
+
+impl DetectionConfig {
+    /// The map's settings for a scenario (`survey.detect_*` keys, the
+    /// detector, `filter.refine_min_gain`).
+    pub fn from_scenario(s: &radloc_core::scenario::Scenario) -> Self {
+        Self {
+            region: s.region.clone(),
+            height: s.detector.height,
+            dead_time: s.detector.dead_time,
+            sample_period: s.detector.sample_period,
+            confidence: s.survey.detect_confidence,
+            min_gain: s.filter.refine_min_gain,
+            grid: s.survey.detect_grid,
+            exclusion: s.survey.detect_exclusion,
+            white_var: 0.0,
+            cutoff: DEFAULT_CUTOFF,
+        }
+    }
+}
+
+/// The automatic grid spacing: 0.5 m, coarser on large sites so that the
+/// bounding box holds at most [`MAX_POINTS`] points.
+pub fn auto_grid(region: &Region) -> Real {
+    let (min, max) = region.bbox();
+    let area = ((max.x - min.x) * (max.y - min.y)).max(1e-6);
+    (area / MAX_POINTS as Real).sqrt().max(0.5)
+}
+
+/// The map's figures over the free region, for summary.json.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectionSummary {
+    /// Probability of detection the limits are stated at.
+    pub confidence: Real,
+    /// Grid spacing (m).
+    pub grid_m: Real,
+    /// The target (cps at 1 m) the area fraction refers to.
+    pub target_cps_at_1m: Real,
+    /// The highest limit over the free, unmasked points (cps at 1 m); None
+    /// when some point has no information at all.
+    pub max_cps_at_1m: Option<Real>,
+    /// Where it is.
+    pub max_at: Option<[Real; 2]>,
+    /// The 95th percentile of the limit over the free, unmasked area.
+    pub p95_cps_at_1m: Option<Real>,
+    /// The median.
+    pub median_cps_at_1m: Option<Real>,
+    /// Fraction of the free, unmasked area whose limit is at or below the target.
+    pub area_fraction_below_target: Real,
+    /// Free area (m²) and the part masked around found sources.
+    pub free_area_m2: Real,
+    pub masked_area_m2: Real,
+    /// Masking radius around found sources (m).
+    pub exclusion_m: Real,
+    /// The gain a source must bring (nats) and the factor L·√S.
+    pub threshold_nats: Real,
+    pub factor: Real,
+    /// Readings the map holds.
+    pub measurements: usize,
+}
+
+/// The detection-limit map (see the module docs).
+#[derive(Debug, Clone)]
+pub struct DetectionMap {
+    cfg: DetectionConfig,
+    origin: Point,
+    step: Real,
+    nx: usize,
+    ny: usize,
+    /// Grid index of every free point, and its centre.
+    free: Vec<usize>,
+    centres: Vec<Point>,
+    /// Free-point index of every grid point (usize::MAX: not free).
+    slot: Vec<usize>,
+    /// Information S per free point (1/cps² at 1 m).
+    info: Vec<Real>,
+    readings: usize,
+}
+
+impl DetectionMap {
+    /// An empty map (no reading yet: every limit infinite).
+    pub fn new(cfg: DetectionConfig) -> Self {
+        let (min, max) = cfg.region.bbox();
+        let coarsest = (((max.x - min.x) * (max.y - min.y)).max(1e-6) / MAX_POINTS as Real).sqrt();
+        let step = if cfg.grid > 0.0 && cfg.grid.is_finite() {
+            cfg.grid.max(coarsest)
+        } else {
+            auto_grid(&cfg.region)
+        };
+        let nx = (((max.x - min.x) / step).ceil() as usize).max(1);
+        let ny = (((max.y - min.y) / step).ceil() as usize).max(1);
+        let mut free = Vec::new();
+        let mut centres = Vec::new();
+        let mut slot = vec![usize::MAX; nx * ny];
+        for j in 0..ny {
+            for i in 0..nx {
+                let p = Point::new(
+                    min.x + (i as Real + 0.5) * step,
+                    min.y + (j as Real + 0.5) * step,
+                );
+                if cfg.region.is_free(p) {
+                    slot[j * nx + i] = free.len();
+                    free.push(j * nx + i);
+                    centres.push(p);
+                }
+            }
+        }
+        let n = free.len();
+        Self {
+            cfg,
+            origin: min,
+            step,
+            nx,
+            ny,
+            free,
+            centres,
+            slot,
+            info: vec![0.0; n],
+            readings: 0,
+        }
+    }
+
+    pub fn config(&self) -> &DetectionConfig {
+        &self.cfg
+    }
+
+    /// Grid spacing (m), origin (the bounding box's lower corner) and size.
+    pub fn grid(&self) -> (Point, Real, usize, usize) {
+        (self.origin, self.step, self.nx, self.ny)
+    }
+
+    /// Centres of the free grid points.
+    pub fn points(&self) -> &[Point] {
+        &self.centres
+    }
+
+    /// Grid index (j·nx + i) of every free point.
+    pub fn grid_indices(&self) -> &[usize] {
+        &self.free
+    }
+
+    /// Information S per free point.
+    pub fn information(&self) -> &[Real] {
+        &self.info
+    }
+
+    pub fn measurements(&self) -> usize {
+        self.readings
+    }
+
+    /// Information a reading at `at` with true rate `rate` (cps) gives a
+    /// source at `p`: a²/V.
+    pub fn reading_information(&self, at: Point, rate: Real, p: Point) -> Real {
+        let (slope, var) = self.slope_and_variance(rate);
+        let a = slope / (at.dist2(p) + self.cfg.height * self.cfg.height);
+        a * a / var
+    }
+
+    /// a²·(d² + D²)²/V of a reading at true rate `rate`: its information
+    /// per unit of the squared geometric factor.
+    pub fn reading_weight(&self, rate: Real) -> Real {
+        if !rate.is_finite() {
+            return 0.0;
+        }
+        let (slope, var) = self.slope_and_variance(rate);
+        let w = slope * slope / var;
+        if w.is_finite() { w } else { 0.0 }
+    }
+
+    /// Calls `f(k, centre, d²)` for every free point k within `r` (m) of `c`.
+    pub fn for_points_near(&self, c: Point, r: Real, mut f: impl FnMut(usize, Point, Real)) {
+        if !(c.x.is_finite() && c.y.is_finite()) {
+            return;
+        }
+        let lo_i = ((c.x - r - self.origin.x) / self.step).floor().max(0.0) as usize;
+        let lo_j = ((c.y - r - self.origin.y) / self.step).floor().max(0.0) as usize;
+        let hi_i = (((c.x + r - self.origin.x) / self.step).ceil().max(0.0) as usize).min(self.nx);
+        let hi_j = (((c.y + r - self.origin.y) / self.step).ceil().max(0.0) as usize).min(self.ny);
+        let r2 = r * r;
+        for j in lo_j..hi_j {
+            let y = self.origin.y + (j as Real + 0.5) * self.step;
+            let dy2 = (y - c.y) * (y - c.y);
+            if dy2 > r2 {
+                continue;
+            }
+            for i in lo_i..hi_i {
+                let k = self.slot[j * self.nx + i];
+                if k == usize::MAX {
+                    continue;
+                }
+                let x = self.origin.x + (i as Real + 0.5) * self.step;
+                let d2 = (x - c.x) * (x - c.x) + dy2;
+                if d2 <= r2 {
+                    f(k, self.centres[k], d2);
+                }
+            }
+        }
+    }
+
+    /// The counter's slope dμ/dλ at true rate `rate`, and the reading's
+    /// variance there. The variance is that of at least one count over Δt,
+    /// so a reading where nothing is expected is not worth infinite
+    /// information.
+    fn slope_and_variance(&self, rate: Real) -> (Real, Real) {
+        let lam = rate.max(0.0);
+        let tl = self.cfg.dead_time * lam;
+        let slope = (-tl).exp() * (1.0 - tl);
+        let var = reading_variance(
+            lam.max(1.0 / self.cfg.sample_period),
+            self.cfg.dead_time,
+            self.cfg.sample_period,
+            self.cfg.white_var,
+        );
+        (slope, var)
+    }
+
+    /// Adds one reading taken at `at` where the true rate (background and
+    /// found sources, no dead time) is `rate` cps.
+    pub fn add(&mut self, at: Point, rate: Real) {
+        if !(at.x.is_finite() && at.y.is_finite() && rate.is_finite()) {
+            return;
+        }
+        self.readings += 1;
+        let (slope, var) = self.slope_and_variance(rate);
+        // Beyond the counter's peak the slope is negative: the square counts.
+        let w = slope * slope / var;
+        if !(w > 0.0 && w.is_finite()) {
+            return;
+        }
+        let d2h = self.cfg.height * self.cfg.height;
+        let mut info = std::mem::take(&mut self.info);
+        self.for_points_near(at, self.cfg.cutoff, |k, _, d2| {
+            let g = 1.0 / (d2 + d2h);
+            info[k] += w * g * g;
+        });
+        self.info = info;
+    }
+
+    /// The gain (nats) a source must bring with `n` readings:
+    /// max(3/2 ln n, `min_gain`).
+    pub fn threshold(&self) -> Real {
+        (1.5 * (self.readings.max(1) as Real).ln()).max(self.cfg.min_gain)
+    }
+
+    /// L·√S = √(2G) + z_c.
+    pub fn factor(&self) -> Real {
+        (2.0 * self.threshold()).sqrt() + normal_quantile(self.cfg.confidence)
+    }
+
+    /// The limit (cps at 1 m) of every free point; infinite where no
+    /// reading sees it.
+    pub fn limits(&self) -> Vec<Real> {
+        let f = self.factor();
+        self.info
+            .iter()
+            .map(|&s| {
+                if s > 0.0 {
+                    f / s.sqrt()
+                } else {
+                    Real::INFINITY
+                }
+            })
+            .collect()
+    }
+
+    /// The information a point needs for its limit to be `target`.
+    pub fn required_information(&self, target: Real) -> Real {
+        let f = self.factor() / target.max(Real::MIN_POSITIVE);
+        f * f
+    }
+
+    /// Whether free point `k` is masked by one of `found`.
+    pub fn masked(&self, k: usize, found: &[Point]) -> bool {
+        let r2 = self.cfg.exclusion * self.cfg.exclusion;
+        found.iter().any(|s| s.dist2(self.centres[k]) <= r2)
+    }
+
+    /// Free, unmasked points whose limit is above `target`.
+    pub fn points_above(&self, target: Real, found: &[Point]) -> usize {
+        let need = self.required_information(target);
+        (0..self.info.len())
+            .filter(|&k| self.info[k] < need && !self.masked(k, found))
+            .count()
+    }
+
+    /// The map's figures with target `target` and the sources `found`.
+    pub fn summary(&self, target: Real, found: &[Point]) -> DetectionSummary {
+        let cell_area = self.step * self.step;
+        let limits = self.limits();
+        let mut kept: Vec<(Real, usize)> = Vec::with_capacity(limits.len());
+        let mut masked = 0usize;
+        for (k, &l) in limits.iter().enumerate() {
+            if self.masked(k, found) {
+                masked += 1;
+            } else {
+                kept.push((l, k));
+            }
+        }
+        kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let finite = |v: Real| v.is_finite().then_some(v);
+        let quantile = |q: Real| -> Option<Real> {
+            if kept.is_empty() {
+                return None;
+            }
+            let idx = ((q * kept.len() as Real).ceil() as usize).clamp(1, kept.len()) - 1;
+            finite(kept[idx].0)
+        };
+        let below = kept.iter().filter(|(l, _)| *l <= target).count();
+        let last = kept.last();
+        DetectionSummary {
+            confidence: self.cfg.confidence,
+            grid_m: self.step,
+            target_cps_at_1m: target,
+            max_cps_at_1m: last.and_then(|l| finite(l.0)),
+            max_at: last.map(|l| [self.centres[l.1].x, self.centres[l.1].y]),
+            p95_cps_at_1m: quantile(0.95),
+            median_cps_at_1m: quantile(0.5),
+            area_fraction_below_target: if kept.is_empty() {
+                1.0
+            } else {
+                below as Real / kept.len() as Real
+            },
+            free_area_m2: self.info.len() as Real * cell_area,
+            masked_area_m2: masked as Real * cell_area,
+            exclusion_m: self.cfg.exclusion,
+            threshold_nats: self.threshold(),
+            factor: self.factor(),
+            measurements: self.readings,
+        }
+    }
+}
+
+/// A map of `readings` ((x, y) and true rate) from scratch.
+pub fn detection_map(
+    cfg: DetectionConfig,
+    readings: impl IntoIterator<Item = (Point, Real)>,
+) -> DetectionMap {
+    let mut m = DetectionMap::new(cfg);
+    for (p, rate) in readings {
+        m.add(p, rate);
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(side: Real) -> Region {
+        Region::new(
+            &[
+                Point::new(0.0, 0.0),
+                Point::new(side, 0.0),
+                Point::new(side, side),
+                Point::new(0.0, side),
+            ],
+            &[],
+        )
+        .unwrap()
+    }
+
+    fn config(side: Real) -> DetectionConfig {
+        DetectionConfig {
+            region: square(side),
+            height: 0.5,
+            dead_time: 0.0,
+            sample_period: 1.0,
+            confidence: 0.95,
+            min_gain: 12.0,
+            grid: 0.5,
+            exclusion: 1.0,
+            white_var: 0.0,
+            cutoff: DEFAULT_CUTOFF,
+        }
+    }
+
+    #[test]
+    fn normal_quantiles() {
+        // Tables: Φ⁻¹(0.95) = 1.644853627, Φ⁻¹(0.99) = 2.326347874,
+        // Φ⁻¹(0.001) = −3.090232306 (all three branches of the fit).
+        assert!((normal_quantile(0.95) - 1.644_853_626_951_472).abs() < 2e-9);
+        assert!((normal_quantile(0.99) - 2.326_347_874_040_841).abs() < 3e-9);
+        assert!((normal_quantile(0.5)).abs() < 1e-12);
+        assert!((normal_quantile(0.001) + 3.090_232_306_167_813).abs() < 4e-9);
+        assert!((normal_quantile(0.999) - 3.090_232_306_167_813).abs() < 4e-9);
+        assert_eq!(normal_quantile(0.0), Real::NEG_INFINITY);
+        assert_eq!(normal_quantile(1.0), Real::INFINITY);
+    }
+
+    #[test]
+    fn one_reading_by_hand() {
+        // One reading of 500 cps (τ = 0, Δt = 1 s: V = 500) at (5.25, 5.25),
+        // the centre of a grid point. At that point a = 1/D² = 4, S =
+        // 16/500 = 0.032; G = 12, factor = √24 + 1.6449 = 6.5439; L =
+        // 6.5439/√0.032 = 36.581 cps at 1 m.
+        let mut m = DetectionMap::new(config(10.0));
+        let at = Point::new(5.25, 5.25);
+        m.add(at, 500.0);
+        let k = m
+            .points()
+            .iter()
+            .position(|p| p.dist(at) < 1e-9)
+            .expect("a grid point there");
+        assert!((m.information()[k] - 0.032).abs() < 1e-12);
+        assert!((m.factor() - 6.543_833_8).abs() < 1e-6, "{}", m.factor());
+        let l = m.limits()[k];
+        assert!((l - 36.581).abs() < 1e-2, "{l}");
+        // 2 m away: a = 1/4.25, S = 1/(4.25² · 500), L = 6.5439·4.25·√500.
+        let j = m
+            .points()
+            .iter()
+            .position(|p| p.dist(Point::new(7.25, 5.25)) < 1e-9)
+            .unwrap();
+        let want = 6.543_833_8 * 4.25 * 500f64.sqrt();
+        assert!((m.limits()[j] - want).abs() < 1e-3 * want);
+        assert!(m.reading_information(at, 500.0, m.points()[j]) > 0.0);
+    }
+
+    #[test]
+    fn dead_time_lowers_the_slope() {
+        let mut cfg = config(10.0);
+        cfg.dead_time = 2e-5;
+        let m = DetectionMap::new(cfg);
+        let (p, q) = (Point::new(5.25, 5.25), Point::new(5.25, 5.25));
+        // At 10 000 cps: τλ = 0.2, slope e^-0.2·0.8 = 0.65498.
+        let s = m.reading_information(p, 10_000.0, q);
+        let v = reading_variance(10_000.0, 2e-5, 1.0, 0.0);
+        let a = (-0.2f64).exp() * 0.8 * 4.0;
+        assert!((s - a * a / v).abs() < 1e-15);
+    }
+
+    #[test]
+    fn information_adds_up_and_limits_fall_as_one_over_root_n() {
+        let mut m = DetectionMap::new(config(10.0));
+        let at = Point::new(5.25, 5.25);
+        m.add(at, 500.0);
+        let l1 = m.limits();
+        for _ in 0..3 {
+            m.add(at, 500.0);
+        }
+        let l4 = m.limits();
+        for (a, b) in l1.iter().zip(&l4) {
+            assert!((a / b - 2.0).abs() < 1e-9);
+        }
+        assert_eq!(m.measurements(), 4);
+    }
+
+    #[test]
+    fn summary_masks_found_sources_and_counts_the_area() {
+        let mut m = DetectionMap::new(config(10.0));
+        assert_eq!(m.points().len(), 400);
+        // Nothing measured: no bound anywhere.
+        let s = m.summary(1000.0, &[]);
+        assert_eq!(s.max_cps_at_1m, None);
+        assert_eq!(s.area_fraction_below_target, 0.0);
+        // A line of readings across the middle.
+        for k in 0..20 {
+            m.add(Point::new(0.25 + 0.5 * k as Real, 5.25), 500.0);
+        }
+        let s = m.summary(1000.0, &[]);
+        let max = s.max_cps_at_1m.expect("every point seen");
+        assert!(max > 1000.0, "{max}: the corners are 5 m from the line");
+        assert!(s.area_fraction_below_target > 0.3 && s.area_fraction_below_target < 1.0);
+        assert!(s.p95_cps_at_1m.unwrap() <= max);
+        assert!(s.median_cps_at_1m.unwrap() <= s.p95_cps_at_1m.unwrap());
+        assert!((s.free_area_m2 - 100.0).abs() < 1e-9);
+        assert_eq!(s.masked_area_m2, 0.0);
+        // A found source at the worst point masks a disc of radius 1 m.
+        let at = s.max_at.unwrap();
+        let s2 = m.summary(1000.0, &[Point::new(at[0], at[1])]);
+        assert!(s2.masked_area_m2 > 0.5 && s2.masked_area_m2 < std::f64::consts::PI + 1.0);
+        assert!(s2.max_cps_at_1m.unwrap() <= max);
+        let above = m.points_above(1000.0, &[]);
+        let frac = 1.0 - above as Real / 400.0;
+        assert!((frac - s.area_fraction_below_target).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_readings_add_nothing_and_no_nan() {
+        let mut m = DetectionMap::new(config(10.0));
+        m.add(Point::new(Real::NAN, 1.0), 500.0);
+        m.add(Point::new(1.0, 1.0), Real::NAN);
+        m.add(Point::new(1.0, 1.0), -5.0);
+        m.add(Point::new(1e9, 1e9), 500.0);
+        assert!(m.information().iter().all(|s| s.is_finite() && *s >= 0.0));
+        let s = m.summary(1000.0, &[]);
+        let json = serde_json::to_string(&s).unwrap();
+        assert!(!json.contains("NaN") && !json.contains("inf"), "{json}");
+    }
+}

@@ -1,0 +1,151 @@
+//! The detection planner's target (beyond the paper): the free cell whose
+//! visit lowers the detection-limit map
+//! ([`DetectionMap`](radloc_filter::DetectionMap)) most per metre of path.
+//!
+//! * **Deficit.** A free, unmasked map point p needs the information
+//!   S* = (factor / target)² for its limit to reach the target
+//!   (`survey.detect_intensity`); its deficit is D(p) = max(0, S* − S(p)).
+//! * **Value of a cell.** A visit to free cell c is modelled as k readings
+//!   at its centre, k = δ / (v_max Δt) (the samples of crossing it), at the
+//!   rate the current estimate predicts there (background and found
+//!   sources: near a strong found source the readings are noisy and worth
+//!   little, so the robot does not hover there). It gives point p the
+//!   information ΔS = k·w(c)/(d² + D²)², and its value is
+//!   Σ_p min(D(p), ΔS) / S*: the area (in map points) it clears.
+//! * **Choice.** Over the free cells other than the robot's own, the
+//!   highest value / (path cost + δ), the path cost that of the cell graph
+//!   (Dijkstra, plain distances). When no cell has value (the map is at the
+//!   target wherever the robot can improve it) the cheapest unvisited cell,
+//!   so that `survey.stop = "cells"` still ends.
+
+use crate::global::costs_from_start;
+use crate::world::{Map, Visits};
+use radloc_core::math::{Point, Real};
+use radloc_filter::{DetectionMap, Estimate};
+
+/// Map points farther than this many cell sizes from a cell's centre do
+/// not count in its value.
+pub const VALUE_RADIUS_CELLS: Real = 2.0;
+
+/// A value below this (map points) is no value.
+pub const MIN_VALUE: Real = 0.5;
+
+/// The detection planner's choice.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoverageTarget {
+    pub cell: usize,
+    /// Map points the visit clears (see the module docs); 0 for the
+    /// fallback to the cheapest unvisited cell.
+    pub value: Real,
+    /// Path cost from the robot's cell (m).
+    pub cost: Real,
+}
+
+/// What a visit is worth: the per-cell model of the module docs.
+pub struct CoverageModel<'a> {
+    map: &'a Map,
+    det: &'a DetectionMap,
+    found: Vec<Point>,
+    estimate: &'a Estimate,
+    need: Real,
+    readings_per_visit: Real,
+    radius: Real,
+}
+
+impl<'a> CoverageModel<'a> {
+    pub fn new(map: &'a Map, det: &'a DetectionMap, estimate: &'a Estimate) -> Self {
+        let vmax = map
+            .robot
+            .actions
+            .iter()
+            .map(|a| a.0.abs())
+            .fold(0.0, Real::max)
+            .max(1e-3);
+        let dt = map.detector.sample_period.max(1e-6);
+        Self {
+            map,
+            det,
+            found: estimate.found_positions(),
+            estimate,
+            need: det.required_information(map.survey.detect_intensity),
+            readings_per_visit: (map.cells.size / (vmax * dt)).max(1.0),
+            radius: VALUE_RADIUS_CELLS * map.cells.size,
+        }
+    }
+
+    /// The value of a visit to free cell `cell` (map points cleared).
+    pub fn value(&self, cell: usize) -> Real {
+        let c = self.map.cells.centres()[cell];
+        let h2 = self.map.detector.height * self.map.detector.height;
+        let w = self.readings_per_visit
+            * self
+                .det
+                .reading_weight(self.estimate.predicted_rate(c, self.map.detector.height));
+        if !(w > 0.0 && self.need > 0.0) {
+            return 0.0;
+        }
+        let info = self.det.information();
+        let mut v = 0.0;
+        self.det.for_points_near(c, self.radius, |k, p, d2| {
+            let deficit = self.need - info[k];
+            if deficit > 0.0 && !self.masked(p) {
+                let g = 1.0 / (d2 + h2);
+                v += deficit.min(w * g * g);
+            }
+        });
+        v / self.need
+    }
+
+    fn masked(&self, p: Point) -> bool {
+        let r2 = self.det.config().exclusion.powi(2);
+        self.found.iter().any(|s| s.dist2(p) <= r2)
+    }
+}
+
+/// The detection planner's next target (module docs); None when no cell has
+/// value and every cell is visited, or the grid is empty.
+pub fn coverage_target(
+    map: &Map,
+    det: &DetectionMap,
+    estimate: &Estimate,
+    visits: &Visits,
+    robot: Point,
+) -> Option<CoverageTarget> {
+    let cells = &map.cells;
+    let start = cells.nearest_free(robot)?;
+    let own = cells.free_cell_of(robot);
+    let cost = costs_from_start(cells, start, map.planner.eight_connected);
+    let model = CoverageModel::new(map, det, estimate);
+    let mut best: Option<(Real, CoverageTarget)> = None;
+    for k in 0..cells.len() {
+        if Some(k) == own || !cost[k].is_finite() {
+            continue;
+        }
+        let value = model.value(k);
+        if value < MIN_VALUE {
+            continue;
+        }
+        let score = value / (cost[k] + cells.size);
+        if best.is_none_or(|b| score > b.0) {
+            best = Some((
+                score,
+                CoverageTarget {
+                    cell: k,
+                    value,
+                    cost: cost[k],
+                },
+            ));
+        }
+    }
+    if let Some((_, t)) = best {
+        return Some(t);
+    }
+    (0..cells.len())
+        .filter(|&k| !visits.is_visited(k) && cost[k].is_finite())
+        .min_by(|&a, &b| cost[a].total_cmp(&cost[b]).then(a.cmp(&b)))
+        .map(|k| CoverageTarget {
+            cell: k,
+            value: 0.0,
+            cost: cost[k],
+        })
+}
