@@ -291,6 +291,18 @@ pub struct LocalFit {
     pub sources: Vec<Source>,
 }
 
+/// Every reading's rates at one parameter vector: the true rate λ, the
+/// detected rate μ, dμ/dλ, and the source terms 1/(d² + D²) (`q[i·k + j]`
+/// for source j of k), with the sources (x, y, I) they were made from.
+#[derive(Debug, Default)]
+struct Evaluation {
+    src: Vec<(Real, Real, Real)>,
+    lam: Vec<Real>,
+    mu: Vec<Real>,
+    dmu: Vec<Real>,
+    q: Vec<Real>,
+}
+
 /// A fitted model.
 #[derive(Debug, Clone)]
 struct Fit {
@@ -324,26 +336,53 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// True rate, detected rate, its derivative by the true rate, and the
-    /// source terms' 1/(d² + D²) of reading `i`.
-    fn eval(&self, p: &Params, i: usize, g: &mut Vec<Real>) -> (Real, Real, Real) {
+    /// True rate, detected rate and its derivative by the true rate of
+    /// reading `i` under `theta` with sources `src` (x, y, I); the source
+    /// terms' 1/(d² + D²) are pushed onto `q`.
+    fn eval(
+        &self,
+        theta: &[Real],
+        src: &[(Real, Real, Real)],
+        i: usize,
+        q: &mut Vec<Real>,
+    ) -> (Real, Real, Real) {
         let z = &self.ms[i];
         let d2h = self.cfg.height * self.cfg.height;
-        let mut lam = p.theta[0];
+        let mut lam = theta[0];
         for &(k, v) in &self.basis.rows[i] {
-            lam += p.theta[1 + k] * v;
+            lam += theta[1 + k] * v;
         }
-        g.clear();
-        for j in 0..p.sources() {
-            let (x, y, l) = p.source(j);
-            let q = 1.0 / ((z.x - x).powi(2) + (z.y - y).powi(2) + d2h);
-            g.push(q);
-            lam += l * q;
+        for &(x, y, l) in src {
+            let qi = 1.0 / ((z.x - x).powi(2) + (z.y - y).powi(2) + d2h);
+            q.push(qi);
+            lam += l * qi;
         }
         let lam = lam.max(0.0);
         let tau = self.cfg.dead_time;
         let e = (-tau * lam).exp();
         (lam, lam * e, e * (1.0 - tau * lam))
+    }
+
+    /// Every reading's rates at `p`, into `ev` (its buffers reused).
+    fn evaluate(&self, p: &Params, ev: &mut Evaluation) {
+        ev.src.clear();
+        ev.src.extend((0..p.sources()).map(|j| p.source(j)));
+        ev.lam.clear();
+        ev.mu.clear();
+        ev.dmu.clear();
+        ev.q.clear();
+        for i in 0..self.ms.len() {
+            let (lam, mu, dmu) = self.eval(&p.theta, &ev.src, i, &mut ev.q);
+            ev.lam.push(lam);
+            ev.mu.push(mu);
+            ev.dmu.push(dmu);
+        }
+    }
+
+    fn evaluated(&self, p: &Params) -> Evaluation {
+        let mut ev = Evaluation::default();
+        self.evaluate(p, &mut ev);
+        ev
     }
 
     fn prior_term(&self, p: &Params) -> Real {
@@ -358,12 +397,11 @@ impl<'a> Problem<'a> {
                 .sum::<Real>()
     }
 
-    /// Variances at `p`.
-    fn variances(&self, p: &Params) -> Vec<Real> {
-        let mut g = Vec::new();
-        (0..self.ms.len())
-            .map(|i| {
-                let (lam, _, _) = self.eval(p, i, &mut g);
+    /// Variances of the readings evaluated in `ev`.
+    fn variances(&self, ev: &Evaluation) -> Vec<Real> {
+        ev.lam
+            .iter()
+            .map(|&lam| {
                 reading_variance(
                     lam,
                     self.cfg.dead_time,
@@ -374,31 +412,30 @@ impl<'a> Problem<'a> {
             .collect()
     }
 
-    /// ½ Σ (ν − μ)²/V with fixed variances, plus the prior.
-    fn weighted_objective(&self, p: &Params, v: &[Real]) -> Real {
-        let mut g = Vec::new();
+    /// ½ Σ (ν − μ)²/V with fixed variances, plus the prior, at `p`
+    /// (evaluated in `ev`).
+    fn weighted_objective(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Real {
         let mut s = 0.0;
         for i in 0..self.ms.len() {
-            let (_, mu, _) = self.eval(p, i, &mut g);
-            let e = self.ms[i].cps - mu;
+            let e = self.ms[i].cps - ev.mu[i];
             s += 0.5 * e * e / v[i];
         }
         s + self.prior_term(p)
     }
 
-    /// Negative log-likelihood with the variances at `p` itself.
-    fn nll(&self, p: &Params) -> Real {
-        let mut g = Vec::new();
+    /// Negative log-likelihood with the variances at the evaluated point
+    /// itself.
+    fn nll(&self, ev: &Evaluation) -> Real {
         let mut s = 0.0;
         for i in 0..self.ms.len() {
-            let (lam, mu, _) = self.eval(p, i, &mut g);
+            let lam = ev.lam[i];
             let v = reading_variance(
                 lam,
                 self.cfg.dead_time,
                 self.cfg.sample_period,
                 self.white_var,
             );
-            let e = self.ms[i].cps - mu;
+            let e = self.ms[i].cps - ev.mu[i];
             s += 0.5 * (LN_2PI + v.ln() + e * e / v);
         }
         s
@@ -417,51 +454,55 @@ impl<'a> Problem<'a> {
     }
 
     /// Gauss-Newton normal matrix H and gradient g of the weighted
-    /// objective at `p` (variances `v`).
-    fn normal_equations(&self, p: &Params, v: &[Real]) -> (DMatrix<Real>, DVector<Real>) {
+    /// objective at `p` (evaluated in `ev`; variances `v`).
+    fn normal_equations(
+        &self,
+        p: &Params,
+        ev: &Evaluation,
+        v: &[Real],
+    ) -> (DMatrix<Real>, DVector<Real>) {
         let np = p.theta.len();
-        let mut h = DMatrix::<Real>::zeros(np, np);
+        // Column-major; each reading's parameters come in increasing order,
+        // so only the lower triangle is accumulated (column a, rows ≥ a:
+        // contiguous), then mirrored.
+        let mut h = vec![0.0; np * np];
         let mut grad = DVector::<Real>::zeros(np);
-        let mut g = Vec::new();
         let mut idx: Vec<usize> = Vec::new();
         let mut val: Vec<Real> = Vec::new();
-        let d2h = self.cfg.height * self.cfg.height;
+        let k = ev.src.len();
         for i in 0..self.ms.len() {
             let z = &self.ms[i];
-            let (_, mu, dmu) = self.eval(p, i, &mut g);
+            let (mu, dmu) = (ev.mu[i], ev.dmu[i]);
             let wi = 1.0 / v[i];
             let e = z.cps - mu;
             idx.clear();
             val.clear();
             idx.push(0);
             val.push(dmu);
-            for &(k, b) in &self.basis.rows[i] {
-                idx.push(1 + k);
+            for &(kb, b) in &self.basis.rows[i] {
+                idx.push(1 + kb);
                 val.push(dmu * b);
             }
-            for j in 0..p.sources() {
-                let (x, y, l) = p.source(j);
-                let q = g[j];
-                let k = 1 + p.m + 3 * j;
+            for (j, &(x, y, l)) in ev.src.iter().enumerate() {
+                let q = ev.q[i * k + j];
+                let kk = 1 + p.m + 3 * j;
                 let c = dmu * l * 2.0 * q * q;
-                idx.extend_from_slice(&[k, k + 1, k + 2]);
+                idx.extend_from_slice(&[kk, kk + 1, kk + 2]);
                 val.extend_from_slice(&[c * (z.x - x), c * (z.y - y), dmu * l * q]);
-                let _ = d2h;
             }
             for a in 0..idx.len() {
                 let (ia, va) = (idx[a], val[a] * wi);
                 grad[ia] += va * e;
-                for b in a..idx.len() {
-                    h[(ia, idx[b])] += va * val[b];
+                let col = &mut h[ia * np..(ia + 1) * np];
+                for (&ib, &vb) in idx[a..].iter().zip(&val[a..]) {
+                    col[ib] += va * vb;
                 }
             }
         }
-        // Symmetrise (only one triangle per pair was filled, in either order).
-        for r in 0..np {
-            for c in (r + 1)..np {
-                let s = h[(r, c)] + h[(c, r)];
-                h[(r, c)] = s;
-                h[(c, r)] = s;
+        let mut h = DMatrix::from_vec(np, np, h);
+        for c in 0..np {
+            for r in (c + 1)..np {
+                h[(c, r)] = h[(r, c)];
             }
         }
         if self.basis.len > 0 {
@@ -475,12 +516,52 @@ impl<'a> Problem<'a> {
     }
 
     /// Levenberg-Marquardt from `p`.
-    fn fit(&self, mut p: Params, max_iter: usize) -> Fit {
+    fn fit(&self, p: Params, max_iter: usize) -> Fit {
+        self.fit_unless_hopeless(p, max_iter, None)
+            .expect("a fit without a target always finishes")
+    }
+
+    /// [`Self::fit`], given up (`None`) once the fit clearly cannot end
+    /// with an objective below `target`: a candidate model that would be
+    /// rejected anyway. "Clearly": at two successive iterations the
+    /// objective less ten times the Gauss-Newton prediction of what is
+    /// left to gain (½ gᵀH⁻¹g), less 2 nats, is still above the target.
+    /// With the target at the acceptance threshold this changes no
+    /// decision; it saves the slow crawl of a spurious source through a
+    /// flat valley.
+    fn fit_unless_hopeless(
+        &self,
+        mut p: Params,
+        max_iter: usize,
+        target: Option<Real>,
+    ) -> Option<Fit> {
         let mut lm = 1e-3;
-        let mut v = self.variances(&p);
-        let mut s = self.weighted_objective(&p, &v);
+        let mut ev = self.evaluated(&p);
+        let mut ev_cand = Evaluation::default();
+        let mut v = self.variances(&ev);
+        let mut s = self.weighted_objective(&p, &ev, &v);
+        let mut hopeless = 0;
         for _ in 0..max_iter {
-            let (h, g) = self.normal_equations(&p, &v);
+            let (h, g) = self.normal_equations(&p, &ev, &v);
+            if let Some(target) = target {
+                let objective = self.nll(&ev) + self.prior_term(&p);
+                let left = if objective - 2.0 > target {
+                    h.clone()
+                        .cholesky()
+                        .map(|c| 0.5 * g.dot(&c.solve(&g)))
+                        .unwrap_or(Real::INFINITY)
+                } else {
+                    Real::INFINITY
+                };
+                if objective - 10.0 * left - 2.0 > target {
+                    hopeless += 1;
+                    if hopeless >= 2 {
+                        return None;
+                    }
+                } else {
+                    hopeless = 0;
+                }
+            }
             let mut improved = false;
             for _ in 0..12 {
                 let mut a = h.clone();
@@ -498,16 +579,18 @@ impl<'a> Problem<'a> {
                     *t += d;
                 }
                 if self.in_bounds(&cand) {
-                    let sc = self.weighted_objective(&cand, &v);
+                    self.evaluate(&cand, &mut ev_cand);
+                    let sc = self.weighted_objective(&cand, &ev_cand, &v);
                     if sc <= s {
                         let rel = (s - sc) / s.abs().max(1.0);
                         p = cand;
+                        std::mem::swap(&mut ev, &mut ev_cand);
                         lm = (lm * 0.3).max(1e-9);
                         improved = true;
-                        v = self.variances(&p);
-                        s = self.weighted_objective(&p, &v);
+                        v = self.variances(&ev);
+                        s = self.weighted_objective(&p, &ev, &v);
                         if rel < 1e-10 {
-                            return self.finish(p);
+                            return Some(self.finish(p, &ev));
                         }
                         break;
                     }
@@ -518,11 +601,12 @@ impl<'a> Problem<'a> {
                 break;
             }
         }
-        self.finish(p)
+        Some(self.finish(p, &ev))
     }
 
-    fn finish(&self, p: Params) -> Fit {
-        let nll = self.nll(&p);
+    /// The fit at `p` (evaluated in `ev`).
+    fn finish(&self, p: Params, ev: &Evaluation) -> Fit {
+        let nll = self.nll(ev);
         Fit {
             objective: nll + self.prior_term(&p),
             nll,
@@ -573,11 +657,11 @@ impl<'a> Problem<'a> {
     /// non-negative intensity there with everything else held (nats).
     fn scan(&self, f: &Fit) -> Option<(Point, Real, Real)> {
         let n = self.ms.len();
-        let mut g = Vec::new();
+        let ev = self.evaluated(&f.params);
         let mut e = vec![0.0; n];
         let mut a = vec![0.0; n];
         for i in 0..n {
-            let (lam, mu, dmu) = self.eval(&f.params, i, &mut g);
+            let (lam, mu, dmu) = (ev.lam[i], ev.mu[i], ev.dmu[i]);
             let v = reading_variance(
                 lam,
                 self.cfg.dead_time,
@@ -620,8 +704,9 @@ impl<'a> Problem<'a> {
 
     /// Covariance of θ at `p`: the inverse Gauss-Newton Hessian.
     fn covariance(&self, p: &Params) -> Option<DMatrix<Real>> {
-        let v = self.variances(p);
-        let (h, _) = self.normal_equations(p, &v);
+        let ev = self.evaluated(p);
+        let v = self.variances(&ev);
+        let (h, _) = self.normal_equations(p, &ev, &v);
         h.cholesky().map(|c| c.inverse())
     }
 
@@ -634,10 +719,10 @@ impl<'a> Problem<'a> {
         if n < 8 {
             return self.white_var;
         }
-        let mut g = Vec::new();
+        let ev = self.evaluated(&f.params);
         let (mut e, mut c) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for i in 0..n {
-            let (lam, mu, _) = self.eval(&f.params, i, &mut g);
+            let (lam, mu) = (ev.lam[i], ev.mu[i]);
             e.push(self.ms[i].cps - mu);
             c.push(reading_variance(
                 lam,
@@ -672,22 +757,28 @@ impl<'a> Problem<'a> {
         let mut f = self.fit(start, 100);
         // Drop sources the fit pushed to nothing.
         f = self.prune_faint(f);
+        // The refits of `f` without each of its sources, once made (the
+        // report's gains are the same fits).
+        let mut removals: Option<Vec<Fit>> = None;
         for _round in 0..4 {
             let mut changed = false;
             // Backward: remove the least useful source while it is not worth
             // its parameters.
             while f.params.sources() > 0 {
-                let (j, alt) = self.weakest(&f);
-                if alt.objective - f.objective < threshold {
-                    f = alt;
+                let mut alts = self.removals(&f);
+                let j = Self::weakest(&alts);
+                if alts[j].objective - f.objective < threshold {
+                    f = alts.swap_remove(j);
                     changed = true;
-                    let _ = j;
                 } else {
+                    removals = Some(alts);
                     break;
                 }
             }
             while f.params.sources() > self.cfg.max_sources {
-                f = self.weakest(&f).1;
+                let mut alts = self.removals(&f);
+                f = alts.swap_remove(Self::weakest(&alts));
+                removals = None;
                 changed = true;
             }
             // Forward: add the best-scoring position while the refit gains.
@@ -701,11 +792,19 @@ impl<'a> Problem<'a> {
                     y: c.y,
                     intensity: i0.max(1.0),
                 });
-                let cand = self.prune_faint(self.fit(p, 100));
+                // Only the decision matters for a candidate that is
+                // rejected: its fit stops once it clearly cannot gain the
+                // threshold.
+                let Some(cand) = self.fit_unless_hopeless(p, 100, Some(f.objective - threshold))
+                else {
+                    break;
+                };
+                let cand = self.prune_faint(cand);
                 if f.objective - cand.objective > threshold
                     && cand.params.sources() > f.params.sources()
                 {
                     f = cand;
+                    removals = None;
                     changed = true;
                 } else {
                     break;
@@ -715,7 +814,7 @@ impl<'a> Problem<'a> {
                 break;
             }
         }
-        self.report(f, threshold)
+        self.report(f, threshold, removals)
     }
 
     /// Removes sources fainter than 1 cps at 1 m, refitting after.
@@ -729,28 +828,38 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// The source whose removal costs least, and the refit without it.
-    fn weakest(&self, f: &Fit) -> (usize, Fit) {
-        let mut best: Option<(usize, Fit)> = None;
-        for j in 0..f.params.sources() {
-            let alt = self.fit(f.params.without(j), 100);
-            if best.as_ref().is_none_or(|b| alt.objective < b.1.objective) {
-                best = Some((j, alt));
-            }
-        }
-        best.expect("at least one source")
+    /// The refits of `f` without each of its sources in turn.
+    fn removals(&self, f: &Fit) -> Vec<Fit> {
+        (0..f.params.sources())
+            .map(|j| self.fit(f.params.without(j), 100))
+            .collect()
     }
 
-    fn report(&self, f: Fit, threshold: Real) -> Refined {
+    /// The removal that costs least (the first on a tie).
+    fn weakest(alts: &[Fit]) -> usize {
+        let mut best = 0;
+        for (j, alt) in alts.iter().enumerate() {
+            if alt.objective < alts[best].objective {
+                best = j;
+            }
+        }
+        best
+    }
+
+    /// The result at `f`; `removals` are its refits without each source
+    /// when already made.
+    fn report(&self, f: Fit, threshold: Real, removals: Option<Vec<Fit>>) -> Refined {
         let cov = self.covariance(&f.params);
         let sd = |k: usize| -> Real {
             cov.as_ref()
                 .map(|c| c[(k, k)].max(0.0).sqrt())
                 .unwrap_or(Real::INFINITY)
         };
-        let gains: Vec<Real> = (0..f.params.sources())
-            .map(|j| self.fit(f.params.without(j), 100).objective - f.objective)
-            .collect();
+        let removals = match removals {
+            Some(r) if r.len() == f.params.sources() => r,
+            _ => self.removals(&f),
+        };
+        let gains: Vec<Real> = removals.iter().map(|r| r.objective - f.objective).collect();
         let sources = (0..f.params.sources())
             .map(|j| {
                 let (x, y, intensity) = f.params.source(j);
@@ -920,8 +1029,10 @@ mod tests {
         for k in 0..p.m {
             p.theta[1 + k] = 3.0 * ((k as Real) * 0.7).sin();
         }
-        let v = pr.variances(&p);
-        let (_, g) = pr.normal_equations(&p, &v);
+        let ev = pr.evaluated(&p);
+        let v = pr.variances(&ev);
+        let (_, g) = pr.normal_equations(&p, &ev, &v);
+        let objective = |q: &Params| pr.weighted_objective(q, &pr.evaluated(q), &v);
         // g = −∂S/∂θ for S = ½ Σ e²/V + prior.
         let np = p.theta.len();
         for &k in &[0, 1 + p.m / 2, np - 3, np - 2, np - 1] {
@@ -929,13 +1040,56 @@ mod tests {
             let (mut a, mut b) = (p.clone(), p.clone());
             a.theta[k] += h;
             b.theta[k] -= h;
-            let num = -(pr.weighted_objective(&a, &v) - pr.weighted_objective(&b, &v)) / (2.0 * h);
+            let num = -(objective(&a) - objective(&b)) / (2.0 * h);
             assert!(
                 (num - g[k]).abs() <= 1e-4 * num.abs().max(1.0),
                 "θ[{k}]: numeric {num}, analytic {}",
                 g[k]
             );
         }
+    }
+
+    #[test]
+    fn only_hopeless_candidates_are_given_up() {
+        let cfg = config(65.0);
+        let truth = [Source {
+            x: 12.0,
+            y: 7.0,
+            intensity: 8000.0,
+        }];
+        let ms = readings(&cfg, 500.0, &truth, 1.0, 4);
+        let pr = Problem::new(&cfg, &ms);
+        let threshold = 12.0;
+        // From the background alone, the true source is a candidate worth
+        // thousands of nats: never given up, and fitted exactly as without
+        // a target.
+        let none = pr.fit(pr.start(500.0, &[]), 100);
+        let real = pr.start(500.0, &truth);
+        let kept = pr
+            .fit_unless_hopeless(real.clone(), 100, Some(none.objective - threshold))
+            .expect("a real source is not given up");
+        let full = pr.fit(real, 100);
+        assert_eq!(kept.objective, full.objective);
+        assert_eq!(kept.params.theta, full.params.theta);
+        assert!(none.objective - full.objective > 1000.0);
+        // A spurious second source in a quiet corner gains less than the
+        // threshold: given up, and the full fit agrees it is rejected.
+        let mut spurious = full.params.clone();
+        spurious.push_source(Source {
+            x: 4.0,
+            y: 12.0,
+            intensity: 60.0,
+        });
+        let target = full.objective - threshold;
+        assert!(
+            pr.fit_unless_hopeless(spurious.clone(), 100, Some(target))
+                .is_none()
+        );
+        let done = pr.fit(spurious, 100);
+        assert!(full.objective - done.objective < threshold);
+        // A target the fit already meets is never hopeless.
+        let easy = pr.fit_unless_hopeless(pr.start(500.0, &truth), 100, Some(none.objective));
+        assert!(easy.is_some());
     }
 
     #[test]
