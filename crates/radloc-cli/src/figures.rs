@@ -180,6 +180,70 @@ impl SurveyObserver for FigureObserver {
     }
 }
 
+/// The detection-limit figure of a finished run: the map of
+/// [`radloc_sim::survey::final_detection_map`] on the snapshot view.
+pub fn detection_snapshot(
+    scenario: &Scenario,
+    run: &SurveyRun,
+    truth: &[LabelledPoint],
+) -> SnapshotData {
+    let last = run.records.last().map(|r| radloc_filter::Estimate {
+        expected_count: r.expected_count,
+        count: r.count,
+        count_fallback: false,
+        background: r.background,
+        sources: r.sources.clone(),
+    });
+    let (map, found) = radloc_sim::survey::final_detection_map(
+        scenario,
+        &run.measurements,
+        run.refined.as_ref(),
+        last.as_ref(),
+    );
+    let target = scenario.survey.detect_intensity;
+    let summary = map.summary(target, &found);
+    let (origin, step, nx, ny) = map.grid();
+    let mut values = vec![Real::NAN; nx * ny];
+    for (&k, l) in map.grid_indices().iter().zip(map.limits()) {
+        if l.is_finite() {
+            values[k] = l;
+        }
+    }
+    let mut snap = SnapshotData::new(scenario.region.clone(), run.records.len());
+    snap.field = Some(GridField {
+        origin,
+        cell: step,
+        nx,
+        ny,
+        values,
+    });
+    snap.field_label = format!(
+        "detection limit (cps at 1 m, {:.0} %)",
+        100.0 * summary.confidence
+    );
+    snap.trajectory = run.measurements.iter().map(|m| m.position()).collect();
+    snap.estimates = match &run.refined {
+        Some(r) => estimate_marks(r.sources.iter().map(|s| (s.x, s.y, s.valid))),
+        None => estimate_marks(
+            run.records
+                .last()
+                .into_iter()
+                .flat_map(|r| r.sources.iter().map(|s| (s.x, s.y, s.valid))),
+        ),
+    };
+    snap.estimate_radius = summary.exclusion_m;
+    snap.true_sources = truth.to_vec();
+    let cps = |v: Option<Real>| v.map_or("unbounded".to_string(), |v| format!("{v:.0}"));
+    snap.subtitle = Some(format!(
+        "max {}, p95 {} cps at 1 m; {:.1} % of the area ≤ {:.0}",
+        cps(summary.max_cps_at_1m),
+        cps(summary.p95_cps_at_1m),
+        100.0 * summary.area_fraction_below_target,
+        target
+    ));
+    snap
+}
+
 /// Estimate marks from (x, y, valid).
 fn estimate_marks(sources: impl Iterator<Item = (Real, Real, bool)>) -> Vec<Estimate> {
     sources
@@ -252,6 +316,21 @@ pub fn draw_survey(
             .with_context(|| format!("cannot draw {}", stem.display()))?;
         report_figs.push((
             "The refined estimate (a batch fit of every measurement; filled: valid) over the filter's final field and hypotheses".to_string(),
+            written[0].clone(),
+        ));
+        files.extend(written);
+    }
+    // The detection-limit map of every measurement under the final estimate.
+    if !run.measurements.is_empty() {
+        let snap = detection_snapshot(scenario, run, &obs.truth);
+        let stem = dir.figure("detection-limit")?;
+        let written = draw_snapshot(&snap, &stem, &opts)
+            .with_context(|| format!("cannot draw {}", stem.display()))?;
+        report_figs.push((
+            format!(
+                "Detection limit: the weakest source (cps at 1 m) the measurements would have revealed at each point with {:.0} % probability, under the final estimate (blank: not free, or no reading sees it)",
+                100.0 * scenario.survey.detect_confidence
+            ),
             written[0].clone(),
         ));
         files.extend(written);

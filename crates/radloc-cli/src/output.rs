@@ -3,6 +3,7 @@
 use crate::figures::{FigureObserver, SnapshotSpec};
 use crate::outdir::OutDir;
 use anyhow::{Context, Result, bail};
+use radloc_core::Real;
 use radloc_core::Scenario;
 use radloc_core::measurement::Measurement;
 use radloc_core::num::Compact as C;
@@ -75,10 +76,44 @@ fn input_line(i: &InputSummary) -> String {
     )
 }
 
+/// The detection-limit line of the terminal summary.
+pub fn detection_line(d: &radloc_filter::DetectionSummary) -> String {
+    let cps = |v: Option<Real>| match v {
+        Some(v) => format!("{:.0}", C(v)),
+        None => "unbounded".into(),
+    };
+    format!(
+        "detection  limit at {:.0} %: max {} cps at 1 m{}, p95 {}, median {}; {:.1} % of the free area at or below {:.0}{}",
+        100.0 * d.confidence,
+        cps(d.max_cps_at_1m),
+        d.max_at
+            .map(|p| format!(" at ({:.1}, {:.1}) m", p[0], p[1]))
+            .unwrap_or_default(),
+        cps(d.p95_cps_at_1m),
+        cps(d.median_cps_at_1m),
+        100.0 * d.area_fraction_below_target,
+        d.target_cps_at_1m,
+        if d.masked_area_m2 > 0.0 {
+            format!(
+                " ({:.1} m² within {:.1} m of found sources masked)",
+                d.masked_area_m2, d.exclusion_m
+            )
+        } else {
+            String::new()
+        }
+    )
+}
+
 /// The terminal summary.
 pub fn print_summary(s: &Summary) -> Result<()> {
     let state = if s.capped {
-        "capped (not every cell visited)"
+        if s.stopped_by.is_none() && s.planner == "active" {
+            "capped (its stop rule never held)"
+        } else {
+            "capped (not every cell visited)"
+        }
+    } else if s.stopped_by.as_deref() == Some("detection") {
+        "completed (detection limit at the target everywhere, every source found looked at)"
     } else if s.completed {
         "completed (every cell visited)"
     } else if s.input.as_ref().is_some_and(|i| i.used < i.rows) {
@@ -142,6 +177,9 @@ pub fn print_summary(s: &Summary) -> Result<()> {
                 if e.valid { "valid" } else { "not valid" }
             );
         }
+    }
+    if let Some(d) = &s.detection_limit {
+        outln!("{}", detection_line(d));
     }
     if let Some(f) = &s.filter_estimate {
         outln!(

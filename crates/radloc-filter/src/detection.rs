@@ -29,6 +29,17 @@
 //! (Currie's detection limit, with the critical level set by the
 //! refinement's own threshold). With G = 12 nats and 95 %, L = 6.54 σ_q.
 //!
+//! **Background variation.** The refinement lets the background vary
+//! smoothly (σ_f, ℓ: `filter.background_*`), and a weak source seen only
+//! from afar looks like a hill of it. So each point's information is that
+//! of q with a local background bump β·ρ_i(p), ρ_i = e^(−d_i²/2ℓ²) (the
+//! field's correlation between p and reading i), and a local quadratic
+//! of it: b_ij = slope_i·ρ_i·m_j with m = {1, u, v, u², uv, v²} and
+//! (u, v) the reading's offset from p over ℓ, each coefficient with prior
+//! N(0, σ_f²). They are profiled out: S = S_aa − cᵀ (B + I/σ_f²)⁻¹ c with
+//! S_aa = Σ a²/V, c_j = Σ a b_j/V, B_jk = Σ b_j b_k/V. This is a local
+//! stand-in for the refinement's whole background field.
+//!
 //! **Found sources.** Their counts enter through λ_i (larger variance, lower
 //! slope near them). Points within `exclusion` (m) of a found source are
 //! masked: a second source that close is not told apart from the first.
@@ -104,6 +115,39 @@ pub fn normal_quantile(p: Real) -> Real {
     }
 }
 
+/// Nuisance terms of the local background: ρ·{1, u, v, u², uv, v²}.
+const NUISANCE: usize = 6;
+
+/// Running sums per point: 1 + 6 + 21.
+const SUMS: usize = 1 + NUISANCE + NUISANCE * (NUISANCE + 1) / 2;
+
+/// S_aa − cᵀ (B + I/σ_f²)⁻¹ c from the sums of one point (S_aa alone when
+/// σ_f = 0 or the system is singular).
+fn profiled(acc: &[Real], sf: Real) -> Real {
+    let saa = acc[0];
+    if sf <= 0.0 {
+        return saa;
+    }
+    let c = nalgebra::SVector::<Real, NUISANCE>::from_fn(|i, _| acc[1 + i]);
+    let mut b = nalgebra::SMatrix::<Real, NUISANCE, NUISANCE>::zeros();
+    let mut t = 1 + NUISANCE;
+    for i in 0..NUISANCE {
+        for j in i..NUISANCE {
+            b[(i, j)] = acc[t];
+            b[(j, i)] = acc[t];
+            t += 1;
+        }
+    }
+    let prior = 1.0 / (sf * sf);
+    for i in 0..NUISANCE {
+        b[(i, i)] += prior;
+    }
+    match b.cholesky() {
+        Some(ch) => (saa - c.dot(&ch.solve(&c))).max(0.0),
+        None => saa,
+    }
+}
+
 /// What the map needs to know.
 #[derive(Debug, Clone)]
 pub struct DetectionConfig {
@@ -124,6 +168,10 @@ pub struct DetectionConfig {
     pub exclusion: Real,
     /// White over-dispersion σ_w² of the readings (cps²).
     pub white_var: Real,
+    /// σ_f (cps) and ℓ (m) of the smooth background variation a source
+    /// must be told apart from (0: a constant background).
+    pub background_variation: Real,
+    pub background_length: Real,
     /// Readings add information only within this distance (m).
     pub cutoff: Real,
 }
@@ -142,6 +190,8 @@ impl DetectionConfig {
             grid: s.survey.detect_grid,
             exclusion: s.survey.detect_exclusion,
             white_var: 0.0,
+            background_variation: s.filter.background_variation,
+            background_length: s.filter.background_length,
             cutoff: DEFAULT_CUTOFF,
         }
     }
@@ -200,8 +250,12 @@ pub struct DetectionMap {
     centres: Vec<Point>,
     /// Free-point index of every grid point (usize::MAX: not free).
     slot: Vec<usize>,
-    /// Information S per free point (1/cps² at 1 m).
+    /// Information S per free point (1/cps² at 1 m), after the local
+    /// background bump is profiled out (module docs).
     info: Vec<Real>,
+    /// Per free point, [`SUMS`] running sums: Σ a²/V, Σ a·b_j/V, and the
+    /// upper triangle of Σ b_i b_j/V.
+    sums: Vec<Real>,
     readings: usize,
 }
 
@@ -244,6 +298,7 @@ impl DetectionMap {
             centres,
             slot,
             info: vec![0.0; n],
+            sums: vec![0.0; n * SUMS],
             readings: 0,
         }
     }
@@ -356,12 +411,36 @@ impl DetectionMap {
             return;
         }
         let d2h = self.cfg.height * self.cfg.height;
+        let sf = self.cfg.background_variation;
+        let l = self.cfg.background_length.max(1e-6);
+        let half_inv_l2 = 0.5 / (l * l);
         let mut info = std::mem::take(&mut self.info);
-        self.for_points_near(at, self.cfg.cutoff, |k, _, d2| {
+        let mut sums = std::mem::take(&mut self.sums);
+        self.for_points_near(at, self.cfg.cutoff, |k, p, d2| {
+            // a = slope·g and b_j = slope·ρ·m_j: w = slope²/V.
             let g = 1.0 / (d2 + d2h);
-            info[k] += w * g * g;
+            let acc = &mut sums[k * SUMS..(k + 1) * SUMS];
+            acc[0] += w * g * g;
+            if sf > 0.0 {
+                let rho = (-d2 * half_inv_l2).exp();
+                let (u, v) = ((at.x - p.x) / l, (at.y - p.y) / l);
+                let b = [rho, rho * u, rho * v, rho * u * u, rho * u * v, rho * v * v];
+                let mut t = 1;
+                for i in 0..NUISANCE {
+                    acc[t] += w * g * b[i];
+                    t += 1;
+                }
+                for i in 0..NUISANCE {
+                    for j in i..NUISANCE {
+                        acc[t] += w * b[i] * b[j];
+                        t += 1;
+                    }
+                }
+            }
+            info[k] = profiled(acc, sf);
         });
         self.info = info;
+        self.sums = sums;
     }
 
     /// The gain (nats) a source must bring with `n` readings:
@@ -498,6 +577,8 @@ mod tests {
             grid: 0.5,
             exclusion: 1.0,
             white_var: 0.0,
+            background_variation: 0.0,
+            background_length: 3.0,
             cutoff: DEFAULT_CUTOFF,
         }
     }

@@ -84,6 +84,8 @@ pub struct Session {
     last_estimate: Estimate,
     last_reply: Option<String>,
     violations: usize,
+    /// The survey's stop rule held after the last step (`survey.stop`).
+    stopped: bool,
     input: InputSummary,
     observer: Option<Box<dyn SurveyObserver + Send>>,
     started: Instant,
@@ -116,6 +118,7 @@ impl Session {
             last_estimate,
             last_reply: None,
             violations: 0,
+            stopped: false,
             input: InputSummary {
                 format: "online".into(),
                 ..InputSummary::default()
@@ -165,9 +168,10 @@ impl Session {
         self.cap
     }
 
-    /// Every free cell visited.
+    /// The survey's stop rule holds (`survey.stop`: every free cell
+    /// visited, or the detection limit reached).
     pub fn completed(&self) -> bool {
-        self.engine.visits().all_visited()
+        self.stopped
     }
 
     /// The cap reached before every cell was visited.
@@ -259,6 +263,7 @@ impl Session {
                 return reject(e.to_string());
             }
         };
+        self.stopped = o.done;
         let d = o
             .decision
             .clone()
@@ -287,7 +292,7 @@ impl Session {
                 record: &rec,
                 outcome: &o,
                 trajectory: &self.trajectory,
-                last: o.all_visited,
+                last: o.done,
             });
         }
         self.records.push(rec);
@@ -375,6 +380,12 @@ impl Session {
             &mut scores,
             false,
         );
+        let detection_limit = radloc_sim::survey::final_detection(
+            &self.scenario,
+            &self.measurements,
+            refined.as_ref(),
+            last.as_ref(),
+        );
         SurveyRun {
             planner: PlannerKind::Active,
             seed: self.seed,
@@ -393,6 +404,10 @@ impl Session {
             truth_labels: self.truth_labels.clone(),
             refined,
             end,
+            detection_limit,
+            stopped_by: self
+                .completed()
+                .then(|| radloc_sim::survey::stop_name(&self.scenario).to_string()),
             wall_time_s: self.started.elapsed().as_secs_f64(),
         }
     }

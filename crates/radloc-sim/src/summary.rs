@@ -2,7 +2,7 @@
 
 use crate::survey::SurveyRun;
 use radloc_core::math::Real;
-use radloc_filter::{EstimatedSource, Refined};
+use radloc_filter::{DetectionSummary, EstimatedSource, Refined};
 use serde::{Deserialize, Serialize};
 
 /// One true source scored at the final iteration.
@@ -79,6 +79,14 @@ pub struct Summary {
     /// The particle filter's own final estimate when it is not the one above.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub filter_estimate: Option<FilterEstimate>,
+    /// The detection-limit map of every measurement under the final
+    /// estimate: the weakest source (cps at 1 m) it would have revealed at
+    /// `confidence`, over the free region.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection_limit: Option<DetectionSummary>,
+    /// The rule that ended an active survey ("cells" or "detection").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopped_by: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub truth: Option<Vec<TruthSummary>>,
     /// False positives at the final iteration.
@@ -189,6 +197,8 @@ impl Summary {
                 background: r.background,
                 sources: r.sources.clone(),
             }),
+            detection_limit: run.detection_limit.clone(),
+            stopped_by: run.stopped_by.clone(),
             truth,
             false_positives: m.final_false_positives,
             duplicates: m.final_duplicates,

@@ -13,7 +13,10 @@ use radloc_core::physics::Source;
 use radloc_core::rng::{RadRng, Stream, stream_rng};
 use radloc_core::scenario::FilterMethod;
 use radloc_core::scenario::{Scenario, StartSpec};
-use radloc_filter::{Estimate, EstimatedSource, FilterError, RefineConfig, Refined, refine};
+use radloc_filter::{
+    DetectionConfig, DetectionMap, DetectionSummary, Estimate, EstimatedSource, FilterError,
+    RefineConfig, Refined, refine,
+};
 use radloc_planner::kinematics::{arc, arc_points};
 use radloc_planner::systematic::systematic_samples;
 use radloc_planner::{Command, Mode, Planner, Visits};
@@ -122,6 +125,14 @@ pub struct SurveyRun {
     /// How the final estimate compares with the truth.
     #[serde(default)]
     pub end: EndScore,
+    /// The detection-limit map of every measurement under the final
+    /// estimate ([`final_detection_map`]).
+    #[serde(default)]
+    pub detection_limit: Option<DetectionSummary>,
+    /// The rule that ended an active survey: "cells" or "detection"
+    /// (`survey.stop`); None when it did not end by its rule.
+    #[serde(default)]
+    pub stopped_by: Option<String>,
     pub wall_time_s: Real,
 }
 
@@ -230,6 +241,72 @@ pub fn end_of_survey(
             background_error: fin.background - true_bg,
         },
     )
+}
+
+/// The detection-limit map of `measurements` under the final estimate:
+/// the refined one when there is one (its background, valid sources and
+/// white noise), else the filter's `last`. The survey's own map (the
+/// engine's) uses the estimate of each moment instead; this one is what the
+/// whole record vouches for.
+pub fn final_detection_map(
+    scenario: &Scenario,
+    measurements: &[Measurement],
+    refined: Option<&Refined>,
+    last: Option<&Estimate>,
+) -> (DetectionMap, Vec<Point>) {
+    let mut cfg = DetectionConfig::from_scenario(scenario);
+    let h = scenario.detector.height;
+    let (background, sources, found): (Real, Vec<Source>, Vec<Point>) = match (refined, last) {
+        (Some(r), _) => {
+            cfg.white_var = r.white_noise_sd * r.white_noise_sd;
+            let v: Vec<Source> = r
+                .valid_sources()
+                .map(|s| Source {
+                    x: s.x,
+                    y: s.y,
+                    intensity: s.intensity,
+                })
+                .collect();
+            let found = v.iter().map(|s| Point::new(s.x, s.y)).collect();
+            (r.background, v, found)
+        }
+        (None, Some(e)) => {
+            let v: Vec<Source> = e
+                .valid_sources()
+                .map(|s| Source {
+                    x: s.x,
+                    y: s.y,
+                    intensity: s.intensity,
+                })
+                .collect();
+            (e.background, v, e.found_positions())
+        }
+        (None, None) => (scenario.background.rate, Vec::new(), Vec::new()),
+    };
+    let mut map = DetectionMap::new(cfg);
+    for z in measurements {
+        let p = z.position();
+        map.add(
+            p,
+            radloc_core::physics::expected_rate(p, background, &sources, h),
+        );
+    }
+    (map, found)
+}
+
+/// The figures of [`final_detection_map`] at `survey.detect_intensity`;
+/// None without measurements.
+pub fn final_detection(
+    scenario: &Scenario,
+    measurements: &[Measurement],
+    refined: Option<&Refined>,
+    last: Option<&Estimate>,
+) -> Option<DetectionSummary> {
+    if measurements.is_empty() {
+        return None;
+    }
+    let (map, found) = final_detection_map(scenario, measurements, refined, last);
+    Some(map.summary(scenario.survey.detect_intensity, &found))
 }
 
 impl SurveyRun {
@@ -430,6 +507,12 @@ pub fn run_active(
         &mut scores,
         opts.no_sources,
     );
+    let detection_limit = final_detection(
+        scenario,
+        &measurements,
+        refined.as_ref(),
+        last_estimate.as_ref(),
+    );
     Ok(SurveyRun {
         planner: PlannerKind::Active,
         seed: opts.seed.seed,
@@ -448,8 +531,18 @@ pub fn run_active(
         truth_labels: truth_labels(scenario, opts.no_sources),
         refined,
         end,
+        detection_limit,
+        stopped_by: completed.then(|| stop_name(scenario).to_string()),
         wall_time_s: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// The name of `scenario`'s stop rule: "cells" or "detection".
+pub fn stop_name(scenario: &Scenario) -> &'static str {
+    match scenario.survey.stop {
+        radloc_core::scenario::StopRule::Cells => "cells",
+        radloc_core::scenario::StopRule::Detection => "detection",
+    }
 }
 
 /// Simulates the systematic survey's measurements once (algorithm.md §6),
@@ -539,6 +632,12 @@ pub fn replay(
         &mut scores,
         no_sources,
     );
+    let detection_limit = final_detection(
+        scenario,
+        measurements,
+        refined.as_ref(),
+        last_estimate.as_ref(),
+    );
     let visits: &Visits = engine.visits();
     Ok(SurveyRun {
         planner: kind,
@@ -558,6 +657,8 @@ pub fn replay(
         truth_labels: truth_labels(scenario, no_sources),
         refined,
         end,
+        detection_limit,
+        stopped_by: None,
         wall_time_s: t0.elapsed().as_secs_f64(),
     })
 }
