@@ -129,6 +129,60 @@ pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut
     }
 }
 
+/// [`match_sources`] for 2 ≤ k ≤ [`EXHAUSTIVE_MAX`] (the same `out`), also
+/// returning the best permutation's total cost and the next best's.
+fn match_exhaustive(
+    src: &[(Real, Real)],
+    reference: &[(Real, Real)],
+    out: &mut [usize],
+) -> (Real, Real) {
+    let k = reference.len();
+    debug_assert!((2..=EXHAUSTIVE_MAX).contains(&k));
+    let cost = |a: usize, b: usize| {
+        let dx = src[a].0 - reference[b].0;
+        let dy = src[a].1 - reference[b].1;
+        dx * dx + dy * dy
+    };
+    if k == 2 {
+        let keep = cost(0, 0) + cost(1, 1);
+        let swap = cost(1, 0) + cost(0, 1);
+        if swap < keep {
+            out[0] = 1;
+            out[1] = 0;
+            return (swap, keep);
+        }
+        out[0] = 0;
+        out[1] = 1;
+        return (keep, swap);
+    }
+    let mut c = [[0.0; EXHAUSTIVE_MAX]; EXHAUSTIVE_MAX];
+    for (slot, row) in c.iter_mut().enumerate().take(k) {
+        for (a, v) in row.iter_mut().enumerate().take(k) {
+            *v = cost(a, slot);
+        }
+    }
+    let perms = permutations(k);
+    let (mut best, mut second) = (Real::INFINITY, Real::INFINITY);
+    let mut best_p = &perms[0];
+    for p in perms {
+        let mut total = 0.0;
+        for slot in 0..k {
+            total += c[slot][p[slot] as usize];
+        }
+        if total < best {
+            second = best;
+            best = total;
+            best_p = p;
+        } else if total < second {
+            second = total;
+        }
+    }
+    for slot in 0..k {
+        out[slot] = best_p[slot] as usize;
+    }
+    (best, second)
+}
+
 /// The sources of a subset of particles (all with `k` sources) in a
 /// consistent order.
 #[derive(Debug, Clone)]
@@ -168,26 +222,49 @@ pub fn align_subset(
     weights: &[Real],
     reference: usize,
 ) -> Alignment {
-    align_subset_cached(
+    align_with(
         ps,
         members,
         weights,
         reference,
         0,
         &mut ReferenceMatch::default(),
+        false,
     )
 }
 
 /// Pass-1 permutations (to the reference particle) of every particle with
 /// a given source count, valid while the particle set and the reference
-/// are unchanged (between resamplings the set is static).
+/// are unchanged (between resamplings the set is static); and pass-2
+/// permutations (to the aligned mean) made against an earlier mean, the
+/// *anchor*, reused while the mean has not moved enough to change them.
 #[derive(Debug, Clone, Default)]
 pub struct ReferenceMatch {
     /// (source count, reference particle, particle-set epoch).
     pub key: Option<(usize, usize, u64)>,
     /// `perm[i * k + slot]` for particles i with the key's count.
     pub perm: Vec<u8>,
+    /// (source count, particle-set epoch) of the pass-2 matches.
+    pub pass2_key: Option<(usize, u64)>,
+    /// The mean positions the pass-2 matches were made against.
+    pub anchor: Vec<(Real, Real)>,
+    /// `pass2_perm[i * k + slot]`.
+    pub pass2_perm: Vec<u8>,
+    /// Per particle: by how much (m²) its best permutation's cost at the
+    /// anchor is below the next best's, less a round-off allowance; not
+    /// positive when the particle has no usable match.
+    pub pass2_slack: Vec<Real>,
+    /// Per particle: the largest distance between two of its sources (m).
+    pub pass2_diameter: Vec<Real>,
 }
+
+/// A pass-2 match made against the anchor still holds for a mean that
+/// moved by δ_s per slot when its slack exceeds 2·d·Σ‖δ_s‖ (d the
+/// particle's diameter): a permutation's cost changes with the mean by
+/// −2 Σ (s_p(slot) − anchor_slot)·δ_slot + Σ‖δ‖², so the cost difference
+/// of two permutations changes by at most 2·d·Σ‖δ_s‖. Re-anchor when more
+/// than this share of the members would be matched afresh.
+const REANCHOR_SHARE: usize = 8;
 
 /// [`align_subset`] reusing (or filling) the pass-1 matches of `cache`
 /// for the particle set of `epoch`: the same result, with half the work
@@ -199,6 +276,18 @@ pub fn align_subset_cached(
     reference: usize,
     epoch: u64,
     cache: &mut ReferenceMatch,
+) -> Alignment {
+    align_with(ps, members, weights, reference, epoch, cache, true)
+}
+
+fn align_with(
+    ps: &ParticleSet,
+    members: &[usize],
+    weights: &[Real],
+    reference: usize,
+    epoch: u64,
+    cache: &mut ReferenceMatch,
+    keep_pass2: bool,
 ) -> Alignment {
     let k = ps.count(reference);
     let mut al = Alignment {
@@ -234,12 +323,74 @@ pub fn align_subset_cached(
         }
     }
     let target: Vec<(Real, Real)> = mean_positions(ps, &al, weights);
-    for (m, &i) in members.iter().enumerate() {
+    let gather = |i: usize, src: &mut [(Real, Real)]| {
         for (j, s) in src.iter_mut().enumerate() {
             let q = ps.source(i, j);
             *s = (q.x, q.y);
         }
-        match_sources(&src, &target, &mut al.perm[m * k..(m + 1) * k]);
+    };
+    if !(keep_pass2 && k <= EXHAUSTIVE_MAX) {
+        for (m, &i) in members.iter().enumerate() {
+            gather(i, &mut src);
+            match_sources(&src, &target, &mut al.perm[m * k..(m + 1) * k]);
+        }
+        return al;
+    }
+    if cache.pass2_key != Some((k, epoch)) {
+        cache.pass2_key = Some((k, epoch));
+        cache.anchor = target.clone();
+        cache.pass2_perm.clear();
+        cache.pass2_perm.resize(ps.len() * k, 0);
+        cache.pass2_slack.clear();
+        cache.pass2_slack.resize(ps.len(), 0.0);
+        cache.pass2_diameter.clear();
+        cache.pass2_diameter.resize(ps.len(), 0.0);
+    }
+    let shift: Real = target
+        .iter()
+        .zip(&cache.anchor)
+        .map(|(t, a)| (t.0 - a.0).hypot(t.1 - a.1))
+        .sum();
+    let holds = |i: usize| cache.pass2_slack[i] > 2.0 * cache.pass2_diameter[i] * shift;
+    let fresh = members.iter().filter(|&&i| !holds(i)).count();
+    if fresh * REANCHOR_SHARE > members.len() && shift > 0.0 {
+        // Re-anchor at this mean: every member matched afresh and kept,
+        // the other particles' matches dropped.
+        cache.anchor.clone_from(&target);
+        cache.pass2_slack.iter_mut().for_each(|s| *s = 0.0);
+    }
+    let shift: Real = target
+        .iter()
+        .zip(&cache.anchor)
+        .map(|(t, a)| (t.0 - a.0).hypot(t.1 - a.1))
+        .sum();
+    for (m, &i) in members.iter().enumerate() {
+        let out = &mut al.perm[m * k..(m + 1) * k];
+        if cache.pass2_slack[i] > 2.0 * cache.pass2_diameter[i] * shift {
+            for (o, &c) in out.iter_mut().zip(&cache.pass2_perm[i * k..(i + 1) * k]) {
+                *o = c as usize;
+            }
+            continue;
+        }
+        gather(i, &mut src);
+        let (best, second) = match_exhaustive(&src, &target, out);
+        if shift == 0.0 {
+            // Matched against the anchor itself: keep it.
+            for (c, &o) in cache.pass2_perm[i * k..(i + 1) * k]
+                .iter_mut()
+                .zip(out.iter())
+            {
+                *c = o as u8;
+            }
+            let mut d: Real = 0.0;
+            for a in 0..k {
+                for b in (a + 1)..k {
+                    d = d.max((src[a].0 - src[b].0).hypot(src[a].1 - src[b].1));
+                }
+            }
+            cache.pass2_diameter[i] = d;
+            cache.pass2_slack[i] = (second - best) - 1e-9 * (1.0 + best + second);
+        }
     }
     al
 }
@@ -249,11 +400,38 @@ fn mean_positions(ps: &ParticleSet, al: &Alignment, weights: &[Real]) -> Vec<(Re
     let k = al.k;
     let wsum: Real = weights.iter().sum();
     let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
-    let mut mean = vec![(0.0, 0.0); k];
-    for (m, &i) in al.members.iter().enumerate() {
-        let w = weights[m] * inv;
-        for (slot, e) in mean.iter_mut().enumerate() {
-            let s = ps.source(i, al.perm[m * k + slot]);
+    match k {
+        2 => mean_positions_of::<2>(ps, al, weights, inv).to_vec(),
+        3 => mean_positions_of::<3>(ps, al, weights, inv).to_vec(),
+        4 => mean_positions_of::<4>(ps, al, weights, inv).to_vec(),
+        _ => {
+            let mut mean = vec![(0.0, 0.0); k];
+            for (m, &i) in al.members.iter().enumerate() {
+                let w = weights[m] * inv;
+                for (slot, e) in mean.iter_mut().enumerate() {
+                    let s = ps.source(i, al.perm[m * k + slot]);
+                    e.0 += w * s.x;
+                    e.1 += w * s.y;
+                }
+            }
+            mean
+        }
+    }
+}
+
+/// [`mean_positions`] for `K` sources, the sums held in registers (the same
+/// operations in the same order).
+fn mean_positions_of<const K: usize>(
+    ps: &ParticleSet,
+    al: &Alignment,
+    weights: &[Real],
+    inv: Real,
+) -> [(Real, Real); K] {
+    let mut mean = [(0.0, 0.0); K];
+    for ((&i, pm), &wm) in al.members.iter().zip(al.perm.chunks_exact(K)).zip(weights) {
+        let w = wm * inv;
+        for (e, &j) in mean.iter_mut().zip(pm) {
+            let s = ps.source(i, j);
             e.0 += w * s.x;
             e.1 += w * s.y;
         }
@@ -261,11 +439,59 @@ fn mean_positions(ps: &ParticleSet, al: &Alignment, weights: &[Real]) -> Vec<(Re
     mean
 }
 
+/// The sums of [`moments`] for `K` sources, held in registers (the same
+/// operations in the same order).
+fn moments_of<const K: usize>(
+    ps: &ParticleSet,
+    al: &Alignment,
+    weights: &[Real],
+    inv: Real,
+) -> Moments {
+    let mut bg_m = 0.0;
+    let mut mean = [(0.0, 0.0, 0.0); K];
+    for ((&i, pm), &wm) in al.members.iter().zip(al.perm.chunks_exact(K)).zip(weights) {
+        let w = wm * inv;
+        bg_m += w * ps.background(i);
+        for (e, &j) in mean.iter_mut().zip(pm) {
+            let s = ps.source(i, j);
+            e.0 += w * s.x;
+            e.1 += w * s.y;
+            e.2 += w * s.intensity;
+        }
+    }
+    let mut bg_v = 0.0;
+    let mut var = [(0.0, 0.0, 0.0); K];
+    for ((&i, pm), &wm) in al.members.iter().zip(al.perm.chunks_exact(K)).zip(weights) {
+        let w = wm * inv;
+        let d = ps.background(i) - bg_m;
+        bg_v += w * d * d;
+        for ((e, &j), &(mx, my, ml)) in var.iter_mut().zip(pm).zip(&mean) {
+            let s = ps.source(i, j);
+            e.0 += w * (s.x - mx) * (s.x - mx);
+            e.1 += w * (s.y - my) * (s.y - my);
+            e.2 += w * (s.intensity - ml) * (s.intensity - ml);
+        }
+    }
+    Moments {
+        background_mean: bg_m,
+        background_var: bg_v,
+        mean: mean.to_vec(),
+        var: var.to_vec(),
+    }
+}
+
 /// Weighted means and (biased, weighted) variances of the aligned subset.
 pub fn moments(ps: &ParticleSet, al: &Alignment, weights: &[Real]) -> Moments {
     let k = al.k;
     let wsum: Real = weights.iter().sum();
     let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
+    match k {
+        1 => return moments_of::<1>(ps, al, weights, inv),
+        2 => return moments_of::<2>(ps, al, weights, inv),
+        3 => return moments_of::<3>(ps, al, weights, inv),
+        4 => return moments_of::<4>(ps, al, weights, inv),
+        _ => {}
+    }
     let mut bg_m = 0.0;
     let mut mean = vec![(0.0, 0.0, 0.0); k];
     for (m, &i) in al.members.iter().enumerate() {
@@ -355,6 +581,72 @@ mod tests {
         let a = align_subset(&ps, &members[2..], &[1.0; 7], 4);
         let b = align_subset_cached(&ps, &members[2..], &[1.0; 7], 4, 7, &mut cache);
         assert_eq!(a.perm, b.perm);
+    }
+
+    #[test]
+    fn reused_mean_matches_are_the_fresh_ones() {
+        // Particles of three sources in shuffled order: a group A about
+        // (0, 0), (10, 0), (5, 8), a group B with the first source 2 m to
+        // the left and the third 6 m higher, and
+        // scattered particles whose best match depends on where the mean
+        // is. The weight moves from A to B step by step (the aligned mean
+        // moves a little each time), then jumps back. Every alignment
+        // equals the one made from scratch.
+        let n = 300;
+        let mut ps = ParticleSet::zeros(n, 3);
+        let mut u = 0.5f64;
+        let mut next = || {
+            u = (u * 3.7 + 0.123).fract();
+            u
+        };
+        let src = |x: f64, y: f64| Source {
+            x,
+            y,
+            intensity: 1000.0,
+        };
+        for i in 0..n {
+            let mut v = match i % 3 {
+                0 => [src(0.0, 0.0), src(10.0, 0.0), src(5.0, 8.0)],
+                1 => [src(-2.0, 0.0), src(10.0, 0.0), src(5.0, 14.0)],
+                _ => [
+                    src(10.0 * next(), 12.0 * next()),
+                    src(10.0 * next(), 12.0 * next()),
+                    src(10.0 * next(), 12.0 * next()),
+                ],
+            };
+            for s in v.iter_mut().take(2) {
+                s.x += 0.3 * next();
+                s.y += 0.3 * next();
+            }
+            v.rotate_left(i % 5 % 3);
+            ps.set_particle(i, 500.0, &v);
+        }
+        let members: Vec<usize> = (0..n).collect();
+        let mut cache = ReferenceMatch::default();
+        let mut first: Option<Vec<usize>> = None;
+        let mut flips = 0;
+        for step in 0..70 {
+            let f = if step < 60 { step as f64 / 60.0 } else { 0.1 };
+            let w: Vec<f64> = (0..n)
+                .map(|i| match i % 3 {
+                    0 => 1.0 - f,
+                    1 => f,
+                    _ => 0.01,
+                })
+                .collect();
+            let fresh = align_subset(&ps, &members, &w, 0);
+            let cached = align_subset_cached(&ps, &members, &w, 0, 1, &mut cache);
+            assert_eq!(fresh.perm, cached.perm, "step {step}");
+            if let Some(p) = &first {
+                flips = flips.max(p.iter().zip(&fresh.perm).filter(|(a, b)| a != b).count());
+            } else {
+                first = Some(fresh.perm.clone());
+            }
+        }
+        // The test means something: matches changed as the mean moved, and
+        // the cache holds kept matches.
+        assert!(flips > 0);
+        assert!(cache.pass2_slack.iter().any(|&s| s > 0.0));
     }
 
     #[test]
