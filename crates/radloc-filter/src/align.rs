@@ -256,6 +256,8 @@ pub struct ReferenceMatch {
     pub pass2_slack: Vec<Real>,
     /// Per particle: the largest distance between two of its sources (m).
     pub pass2_diameter: Vec<Real>,
+    /// A buffer for the permutations of [`moments_cached`].
+    pub scratch: Vec<u8>,
 }
 
 /// A pass-2 match made against the anchor still holds for a mean that
@@ -289,14 +291,71 @@ fn align_with(
     cache: &mut ReferenceMatch,
     keep_pass2: bool,
 ) -> Alignment {
-    let k = ps.count(reference);
-    let mut al = Alignment {
+    let mut perm = Vec::new();
+    let k = align_core(
+        ps, members, weights, reference, epoch, cache, keep_pass2, &mut perm,
+    );
+    Alignment {
         k,
         members: members.to_vec(),
-        perm: vec![0; members.len() * k],
+        perm: perm.into_iter().map(usize::from).collect(),
+    }
+}
+
+/// The weighted moments of the aligned `members` ([`moments`] of
+/// [`align_subset_cached`]: the same numbers), without building the
+/// alignment.
+pub fn moments_cached(
+    ps: &ParticleSet,
+    members: &[usize],
+    weights: &[Real],
+    reference: usize,
+    epoch: u64,
+    cache: &mut ReferenceMatch,
+) -> Moments {
+    let mut perm = std::mem::take(&mut cache.scratch);
+    let k = align_core(
+        ps, members, weights, reference, epoch, cache, true, &mut perm,
+    );
+    let wsum: Real = weights.iter().sum();
+    let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
+    let m = match k {
+        1 => moments_u8::<1>(ps, members, &perm, weights, inv),
+        2 => moments_u8::<2>(ps, members, &perm, weights, inv),
+        3 => moments_u8::<3>(ps, members, &perm, weights, inv),
+        4 => moments_u8::<4>(ps, members, &perm, weights, inv),
+        _ => moments(
+            ps,
+            &Alignment {
+                k,
+                members: members.to_vec(),
+                perm: perm.iter().map(|&p| usize::from(p)).collect(),
+            },
+            weights,
+        ),
     };
+    cache.scratch = perm;
+    m
+}
+
+/// Both passes of the alignment of `members`: `perm[m * k + slot]` is the
+/// source of `members[m]` in aligned `slot`. Returns k.
+#[allow(clippy::too_many_arguments)]
+fn align_core(
+    ps: &ParticleSet,
+    members: &[usize],
+    weights: &[Real],
+    reference: usize,
+    epoch: u64,
+    cache: &mut ReferenceMatch,
+    keep_pass2: bool,
+    perm: &mut Vec<u8>,
+) -> usize {
+    let k = ps.count(reference);
+    perm.clear();
+    perm.resize(members.len() * k, 0);
     if k <= 1 {
-        return al;
+        return k;
     }
     let key = (k, reference, epoch);
     let mut src = vec![(0.0, 0.0); k];
@@ -317,12 +376,28 @@ fn align_with(
         }
         cache.key = Some(key);
     }
-    for (m, &i) in members.iter().enumerate() {
-        for slot in 0..k {
-            al.perm[m * k + slot] = cache.perm[i * k + slot] as usize;
+    let target: Vec<(Real, Real)> = {
+        let wsum: Real = weights.iter().sum();
+        let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
+        let p1 = &cache.perm;
+        match k {
+            2 => mean_positions_u8::<2>(ps, members, p1, weights, inv).to_vec(),
+            3 => mean_positions_u8::<3>(ps, members, p1, weights, inv).to_vec(),
+            4 => mean_positions_u8::<4>(ps, members, p1, weights, inv).to_vec(),
+            _ => {
+                let mut mean = vec![(0.0, 0.0); k];
+                for (m, &i) in members.iter().enumerate() {
+                    let w = weights[m] * inv;
+                    for (slot, e) in mean.iter_mut().enumerate() {
+                        let s = ps.source(i, p1[i * k + slot] as usize);
+                        e.0 += w * s.x;
+                        e.1 += w * s.y;
+                    }
+                }
+                mean
+            }
         }
-    }
-    let target: Vec<(Real, Real)> = mean_positions(ps, &al, weights);
+    };
     let gather = |i: usize, src: &mut [(Real, Real)]| {
         for (j, s) in src.iter_mut().enumerate() {
             let q = ps.source(i, j);
@@ -332,9 +407,12 @@ fn align_with(
     if !(keep_pass2 && k <= EXHAUSTIVE_MAX) {
         for (m, &i) in members.iter().enumerate() {
             gather(i, &mut src);
-            match_sources(&src, &target, &mut al.perm[m * k..(m + 1) * k]);
+            match_sources(&src, &target, &mut out);
+            for (p, &o) in perm[m * k..(m + 1) * k].iter_mut().zip(&out) {
+                *p = o as u8;
+            }
         }
-        return al;
+        return k;
     }
     if cache.pass2_key != Some((k, epoch)) {
         cache.pass2_key = Some((k, epoch));
@@ -365,15 +443,16 @@ fn align_with(
         .map(|(t, a)| (t.0 - a.0).hypot(t.1 - a.1))
         .sum();
     for (m, &i) in members.iter().enumerate() {
-        let out = &mut al.perm[m * k..(m + 1) * k];
+        let pm = &mut perm[m * k..(m + 1) * k];
         if cache.pass2_slack[i] > 2.0 * cache.pass2_diameter[i] * shift {
-            for (o, &c) in out.iter_mut().zip(&cache.pass2_perm[i * k..(i + 1) * k]) {
-                *o = c as usize;
-            }
+            pm.copy_from_slice(&cache.pass2_perm[i * k..(i + 1) * k]);
             continue;
         }
         gather(i, &mut src);
-        let (best, second) = match_exhaustive(&src, &target, out);
+        let (best, second) = match_exhaustive(&src, &target, &mut out);
+        for (p, &o) in pm.iter_mut().zip(&out) {
+            *p = o as u8;
+        }
         if shift == 0.0 {
             // Matched against the anchor itself: keep it.
             for (c, &o) in cache.pass2_perm[i * k..(i + 1) * k]
@@ -392,51 +471,69 @@ fn align_with(
             cache.pass2_slack[i] = (second - best) - 1e-9 * (1.0 + best + second);
         }
     }
-    al
+    k
 }
 
-/// Weighted mean positions of the aligned subset (the pass-2 target).
-fn mean_positions(ps: &ParticleSet, al: &Alignment, weights: &[Real]) -> Vec<(Real, Real)> {
-    let k = al.k;
-    let wsum: Real = weights.iter().sum();
-    let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
-    match k {
-        2 => mean_positions_of::<2>(ps, al, weights, inv).to_vec(),
-        3 => mean_positions_of::<3>(ps, al, weights, inv).to_vec(),
-        4 => mean_positions_of::<4>(ps, al, weights, inv).to_vec(),
-        _ => {
-            let mut mean = vec![(0.0, 0.0); k];
-            for (m, &i) in al.members.iter().enumerate() {
-                let w = weights[m] * inv;
-                for (slot, e) in mean.iter_mut().enumerate() {
-                    let s = ps.source(i, al.perm[m * k + slot]);
-                    e.0 += w * s.x;
-                    e.1 += w * s.y;
-                }
-            }
-            mean
-        }
-    }
-}
-
-/// [`mean_positions`] for `K` sources, the sums held in registers (the same
-/// operations in the same order).
-fn mean_positions_of<const K: usize>(
+/// Weighted mean positions of the members under the pass-1 permutations
+/// of `perm` (by particle): the pass-2 target, the sums in registers.
+fn mean_positions_u8<const K: usize>(
     ps: &ParticleSet,
-    al: &Alignment,
+    members: &[usize],
+    perm: &[u8],
     weights: &[Real],
     inv: Real,
 ) -> [(Real, Real); K] {
     let mut mean = [(0.0, 0.0); K];
-    for ((&i, pm), &wm) in al.members.iter().zip(al.perm.chunks_exact(K)).zip(weights) {
+    for (&i, &wm) in members.iter().zip(weights) {
         let w = wm * inv;
-        for (e, &j) in mean.iter_mut().zip(pm) {
-            let s = ps.source(i, j);
+        for (e, &j) in mean.iter_mut().zip(&perm[i * K..(i + 1) * K]) {
+            let s = ps.source(i, j as usize);
             e.0 += w * s.x;
             e.1 += w * s.y;
         }
     }
     mean
+}
+
+/// [`moments_of`] with the permutations of `perm` (by member).
+fn moments_u8<const K: usize>(
+    ps: &ParticleSet,
+    members: &[usize],
+    perm: &[u8],
+    weights: &[Real],
+    inv: Real,
+) -> Moments {
+    let mut bg_m = 0.0;
+    let mut mean = [(0.0, 0.0, 0.0); K];
+    for ((&i, pm), &wm) in members.iter().zip(perm.chunks_exact(K)).zip(weights) {
+        let w = wm * inv;
+        bg_m += w * ps.background(i);
+        for (e, &j) in mean.iter_mut().zip(pm) {
+            let s = ps.source(i, j as usize);
+            e.0 += w * s.x;
+            e.1 += w * s.y;
+            e.2 += w * s.intensity;
+        }
+    }
+    let mut bg_v = 0.0;
+    let mut var = [(0.0, 0.0, 0.0); K];
+    for ((&i, pm), &wm) in members.iter().zip(perm.chunks_exact(K)).zip(weights) {
+        let w = wm * inv;
+        let d = ps.background(i) - bg_m;
+        bg_v += w * d * d;
+        for ((e, &j), &(mx, my, ml)) in var.iter_mut().zip(pm).zip(&mean) {
+            let s = ps.source(i, j as usize);
+            e.0 += w * (s.x - mx) * (s.x - mx);
+            e.1 += w * (s.y - my) * (s.y - my);
+            e.2 += w * (s.intensity - ml) * (s.intensity - ml);
+        }
+    }
+    Moments {
+        background_mean: bg_m,
+        background_var: bg_v,
+        mean: mean.to_vec(),
+        var: var.to_vec(),
+    }
 }
 
 /// The sums of [`moments`] for `K` sources, held in registers (the same
@@ -637,6 +734,13 @@ mod tests {
             let fresh = align_subset(&ps, &members, &w, 0);
             let cached = align_subset_cached(&ps, &members, &w, 0, 1, &mut cache);
             assert_eq!(fresh.perm, cached.perm, "step {step}");
+            // The moments straight from the cache are the same numbers.
+            let a = moments(&ps, &fresh, &w);
+            let b = moments_cached(&ps, &members, &w, 0, 1, &mut cache);
+            assert_eq!(a.mean, b.mean, "step {step}");
+            assert_eq!(a.var, b.var, "step {step}");
+            assert_eq!(a.background_mean, b.background_mean);
+            assert_eq!(a.background_var, b.background_var);
             if let Some(p) = &first {
                 flips = flips.max(p.iter().zip(&fresh.perm).filter(|(a, b)| a != b).count());
             } else {

@@ -1,6 +1,6 @@
 //! The estimate of the particle set (paper eqs. 11-12, algorithm.md §3.6).
 
-use crate::align::{ReferenceMatch, align_subset, align_subset_cached, moments};
+use crate::align::{ReferenceMatch, align_subset, moments, moments_cached};
 use crate::particles::ParticleSet;
 use radloc_core::math::{Point, Real};
 use radloc_core::physics::source_rate;
@@ -141,11 +141,10 @@ pub fn estimate_with(
         .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
         .map(|(m, _)| m)
         .unwrap()];
-    let al = match cache {
-        Some((epoch, c)) => align_subset_cached(ps, &members, &mw, reference, epoch, c),
-        None => align_subset(ps, &members, &mw, reference),
+    let mom = match cache {
+        Some((epoch, c)) => moments_cached(ps, &members, &mw, reference, epoch, c),
+        None => moments(ps, &align_subset(ps, &members, &mw, reference), &mw),
     };
-    let mom = moments(ps, &al, &mw);
     let sources = mom
         .mean
         .iter()
