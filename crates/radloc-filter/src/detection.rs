@@ -48,7 +48,7 @@
 //! the grid points within `cutoff` of it (O(points in a disc)); the limit
 //! of every point is read off at any time.
 
-use crate::refine::reading_variance;
+use crate::refine::{BackgroundDesign, reading_variance};
 use radloc_core::Region;
 use radloc_core::math::{Point, Real};
 use serde::{Deserialize, Serialize};
@@ -120,6 +120,40 @@ const NUISANCE: usize = 6;
 
 /// Running sums per point: 1 + 6 + 21.
 const SUMS: usize = 1 + NUISANCE + NUISANCE * (NUISANCE + 1) / 2;
+
+/// Adds one reading's terms (weight `w` = slope²/V, squared distance `d2`
+/// from `at` to the point `p`) to a point's running sums.
+#[allow(clippy::too_many_arguments)]
+fn accumulate(
+    acc: &mut [Real],
+    w: Real,
+    d2: Real,
+    at: Point,
+    p: Point,
+    height: Real,
+    sf: Real,
+    l: Real,
+) {
+    let g = 1.0 / (d2 + height * height);
+    acc[0] += w * g * g;
+    if sf > 0.0 {
+        let l = l.max(1e-6);
+        let rho = (-d2 * 0.5 / (l * l)).exp();
+        let (u, v) = ((at.x - p.x) / l, (at.y - p.y) / l);
+        let b = [rho, rho * u, rho * v, rho * u * u, rho * u * v, rho * v * v];
+        let mut t = 1;
+        for i in 0..NUISANCE {
+            acc[t] += w * g * b[i];
+            t += 1;
+        }
+        for i in 0..NUISANCE {
+            for j in i..NUISANCE {
+                acc[t] += w * b[i] * b[j];
+                t += 1;
+            }
+        }
+    }
+}
 
 /// S_aa − cᵀ (B + I/σ_f²)⁻¹ c from the sums of one point (S_aa alone when
 /// σ_f = 0 or the system is singular).
@@ -253,6 +287,9 @@ pub struct DetectionMap {
     /// Information S per free point (1/cps² at 1 m), after the local
     /// background bump is profiled out (module docs).
     info: Vec<Real>,
+    /// The local approximation's own value per free point (`info` may
+    /// have been corrected since: [`DetectionMap::correct`]).
+    approx: Vec<Real>,
     /// Per free point, [`SUMS`] running sums: Σ a²/V, Σ a·b_j/V, and the
     /// upper triangle of Σ b_i b_j/V.
     sums: Vec<Real>,
@@ -298,6 +335,7 @@ impl DetectionMap {
             centres,
             slot,
             info: vec![0.0; n],
+            approx: vec![0.0; n],
             sums: vec![0.0; n * SUMS],
             readings: 0,
         }
@@ -410,37 +448,173 @@ impl DetectionMap {
         if !(w > 0.0 && w.is_finite()) {
             return;
         }
-        let d2h = self.cfg.height * self.cfg.height;
+        let h = self.cfg.height;
         let sf = self.cfg.background_variation;
-        let l = self.cfg.background_length.max(1e-6);
-        let half_inv_l2 = 0.5 / (l * l);
+        let l = self.cfg.background_length;
         let mut info = std::mem::take(&mut self.info);
+        let mut approx = std::mem::take(&mut self.approx);
         let mut sums = std::mem::take(&mut self.sums);
         self.for_points_near(at, self.cfg.cutoff, |k, p, d2| {
             // a = slope·g and b_j = slope·ρ·m_j: w = slope²/V.
-            let g = 1.0 / (d2 + d2h);
             let acc = &mut sums[k * SUMS..(k + 1) * SUMS];
-            acc[0] += w * g * g;
-            if sf > 0.0 {
-                let rho = (-d2 * half_inv_l2).exp();
-                let (u, v) = ((at.x - p.x) / l, (at.y - p.y) / l);
-                let b = [rho, rho * u, rho * v, rho * u * u, rho * u * v, rho * v * v];
-                let mut t = 1;
-                for i in 0..NUISANCE {
-                    acc[t] += w * g * b[i];
-                    t += 1;
-                }
-                for i in 0..NUISANCE {
-                    for j in i..NUISANCE {
-                        acc[t] += w * b[i] * b[j];
-                        t += 1;
-                    }
-                }
-            }
-            info[k] = profiled(acc, sf);
+            accumulate(acc, w, d2, at, p, h, sf, l);
+            // The reading's increment of the local approximation, added to
+            // what may be a corrected value.
+            let new = profiled(acc, sf);
+            info[k] = (info[k] + new - approx[k]).max(0.0);
+            approx[k] = new;
         });
         self.info = info;
+        self.approx = approx;
         self.sums = sums;
+    }
+
+    /// How much `readings` readings at `at` with true rate `rate` would add
+    /// to the local approximation's information of free point `k`.
+    pub fn increment(&self, k: usize, at: Point, rate: Real, readings: Real) -> Real {
+        let w = readings * self.reading_weight(rate);
+        if !(w > 0.0 && k < self.info.len()) {
+            return 0.0;
+        }
+        let p = self.centres[k];
+        let d2 = at.dist2(p);
+        if d2 > self.cfg.cutoff * self.cfg.cutoff {
+            return 0.0;
+        }
+        let sf = self.cfg.background_variation;
+        let mut acc = [0.0; SUMS];
+        acc.copy_from_slice(&self.sums[k * SUMS..(k + 1) * SUMS]);
+        accumulate(
+            &mut acc,
+            w,
+            d2,
+            at,
+            p,
+            self.cfg.height,
+            sf,
+            self.cfg.background_length,
+        );
+        (profiled(&acc, sf) - self.approx[k]).max(0.0)
+    }
+
+    /// Sets the white over-dispersion σ_w² (cps²) of readings added from now on.
+    pub fn set_white_variance(&mut self, white_var: Real) {
+        if white_var.is_finite() && white_var >= 0.0 {
+            self.cfg.white_var = white_var;
+        }
+    }
+
+    /// Replaces the local approximation by the information with the
+    /// refinement's whole background field and b₀ profiled out, for
+    /// readings at `at` with true rates `rates` and the field `design` (of
+    /// the same readings): S = S_aa − uᵀ M⁻¹ u with M = Σ_i w_i c_i c_iᵀ + P
+    /// over the nuisance regressors c_i = (1, φ_i1, …) and u = Σ_i w_i g_i c_i.
+    ///
+    /// It is exact at a subset of the free points (every point when the
+    /// cost allows, about 3·10⁸ operations at most) and carried to the
+    /// others as the ratio to the approximation at the nearest one.
+    /// Readings added afterwards add their local increments.
+    pub fn correct(&mut self, design: &BackgroundDesign, at: &[Point], rates: &[Real]) {
+        let n = at.len().min(rates.len()).min(design.rows.len());
+        if n == 0 || self.info.is_empty() {
+            return;
+        }
+        let m1 = design.len + 1;
+        let w: Vec<Real> = (0..n).map(|i| self.reading_weight(rates[i])).collect();
+        let mut mm = nalgebra::DMatrix::<Real>::zeros(m1, m1);
+        let mut wsum = 0.0;
+        for i in 0..n {
+            let wi = w[i];
+            if !(wi > 0.0 && at[i].x.is_finite() && at[i].y.is_finite()) {
+                continue;
+            }
+            wsum += wi;
+            let row = &design.rows[i];
+            mm[(0, 0)] += wi;
+            for &(k, v) in row {
+                mm[(0, 1 + k)] += wi * v;
+                mm[(1 + k, 0)] += wi * v;
+                for &(l, u) in row {
+                    mm[(1 + k, 1 + l)] += wi * v * u;
+                }
+            }
+        }
+        // b₀ has a flat prior (a tiny ridge keeps M definite); the bumps
+        // N(0, σ_β²).
+        mm[(0, 0)] += 1e-9 * wsum + 1e-300;
+        if design.len > 0 {
+            let p = 1.0 / (design.prior_sd * design.prior_sd).max(1e-300);
+            for k in 1..m1 {
+                mm[(k, k)] += p;
+            }
+        }
+        let Some(chol) = mm.cholesky() else {
+            return;
+        };
+        let l = chol.l();
+        // Exact points: every `stride`-th in x and y.
+        let budget = 3e8 / (m1 as Real * m1 as Real).max(1.0);
+        let stride = ((self.info.len() as Real / budget.max(1.0)).sqrt().ceil() as usize).max(1);
+        let d2h = self.cfg.height * self.cfg.height;
+        let r2 = self.cfg.cutoff * self.cfg.cutoff;
+        let mut exact_at: Vec<(usize, Real)> = Vec::new();
+        let mut u = nalgebra::DVector::<Real>::zeros(m1);
+        for (k, &g) in self.free.iter().enumerate() {
+            let (i, j) = (g % self.nx, g / self.nx);
+            if i % stride != stride / 2 || j % stride != stride / 2 {
+                continue;
+            }
+            let p = self.centres[k];
+            u.fill(0.0);
+            let mut saa = 0.0;
+            for r in 0..n {
+                let d2 = at[r].dist2(p);
+                if !(w[r] > 0.0 && d2 <= r2) {
+                    continue;
+                }
+                let gi = 1.0 / (d2 + d2h);
+                saa += w[r] * gi * gi;
+                u[0] += w[r] * gi;
+                for &(b, v) in &design.rows[r] {
+                    u[1 + b] += w[r] * gi * v;
+                }
+            }
+            let y = l.solve_lower_triangular(&u).unwrap_or_else(|| u.clone());
+            exact_at.push((k, (saa - y.norm_squared()).max(0.0)));
+        }
+        if exact_at.is_empty() {
+            return;
+        }
+        // Ratio to the approximation at each exact point, carried to the
+        // nearest exact point's neighbours.
+        let ratio: Vec<(Point, Real)> = exact_at
+            .iter()
+            .map(|&(k, e)| {
+                let a = self.approx[k];
+                (self.centres[k], if a > 0.0 { e / a } else { 1.0 })
+            })
+            .collect();
+        let exact: std::collections::HashMap<usize, Real> = exact_at.into_iter().collect();
+        let reach = (stride as Real * self.step * 1.5).powi(2);
+        for k in 0..self.info.len() {
+            if let Some(&e) = exact.get(&k) {
+                self.info[k] = e;
+                continue;
+            }
+            let p = self.centres[k];
+            let nearest = ratio
+                .iter()
+                .filter(|(q, _)| q.dist2(p) <= reach)
+                .min_by(|a, b| a.0.dist2(p).total_cmp(&b.0.dist2(p)))
+                .or_else(|| {
+                    ratio
+                        .iter()
+                        .min_by(|a, b| a.0.dist2(p).total_cmp(&b.0.dist2(p)))
+                });
+            if let Some(&(_, r)) = nearest {
+                self.info[k] = (self.approx[k] * r).max(0.0);
+            }
+        }
     }
 
     /// The gain (nats) a source must bring with `n` readings:
@@ -488,6 +662,22 @@ impl DetectionMap {
         (0..self.info.len())
             .filter(|&k| self.info[k] < need && !self.masked(k, found))
             .count()
+    }
+
+    /// Whether at most the fraction 1 − `area` of the free, unmasked points
+    /// is above `target`.
+    pub fn area_at_target(&self, target: Real, found: &[Point], area: Real) -> bool {
+        let need = self.required_information(target);
+        let (mut kept, mut above) = (0usize, 0usize);
+        for k in 0..self.info.len() {
+            if !self.masked(k, found) {
+                kept += 1;
+                if self.info[k] < need {
+                    above += 1;
+                }
+            }
+        }
+        above as Real <= (1.0 - area.clamp(0.0, 1.0)) * kept as Real + 1e-9
     }
 
     /// The map's figures with target `target` and the sources `found`.

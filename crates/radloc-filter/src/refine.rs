@@ -48,6 +48,13 @@ use serde::{Deserialize, Serialize};
 /// Largest number of background bumps; a larger site gets a coarser grid.
 pub const MAX_BASIS: usize = 800;
 
+/// Positions of the site scan the forward step refits from: its strongest
+/// local maxima, at least [`SCAN_SEPARATION`] m apart.
+pub const SCAN_CANDIDATES: usize = 8;
+
+/// See [`SCAN_CANDIDATES`] (m).
+pub const SCAN_SEPARATION: Real = 2.0;
+
 /// Bumps are cut off beyond this many widths (e^(−4.5) ≈ 1 %).
 const BASIS_CUTOFF: Real = 3.0;
 
@@ -655,7 +662,7 @@ impl<'a> Problem<'a> {
     /// The best position for one more source against the residuals of
     /// `f`: a scan of the site on a grid, scored by the gain of the best
     /// non-negative intensity there with everything else held (nats).
-    fn scan(&self, f: &Fit) -> Option<(Point, Real, Real)> {
+    fn scan_top(&self, f: &Fit, k: usize) -> Vec<(Point, Real, Real)> {
         let n = self.ms.len();
         let ev = self.evaluated(&f.params);
         let mut e = vec![0.0; n];
@@ -676,9 +683,10 @@ impl<'a> Problem<'a> {
         let area = self.cfg.region.area().max(1.0);
         let step = (area / 20_000.0).sqrt().max(0.25);
         let d2h = self.cfg.height * self.cfg.height;
-        let mut best: Option<(Point, Real, Real)> = None;
         let nx = ((max.x - min.x) / step).ceil() as usize + 1;
         let ny = ((max.y - min.y) / step).ceil() as usize + 1;
+        // (gain, intensity) per grid point; gain −∞ where no source helps.
+        let mut grid = vec![(Real::NEG_INFINITY, 0.0); nx * ny];
         for jy in 0..ny {
             for ix in 0..nx {
                 let c = Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
@@ -692,14 +700,62 @@ impl<'a> Problem<'a> {
                     den += q * q;
                 }
                 if num > 0.0 && den > 0.0 {
-                    let gain = 0.5 * num * num / den;
-                    if best.is_none_or(|b| gain > b.1) {
-                        best = Some((c, gain, num / den));
-                    }
+                    grid[jy * nx + ix] = (0.5 * num * num / den, num / den);
                 }
             }
         }
-        best
+        // Local maxima (no neighbour higher), strongest first, at least
+        // SCAN_SEPARATION apart.
+        let mut maxima: Vec<(Real, usize)> = Vec::new();
+        for jy in 0..ny {
+            for ix in 0..nx {
+                let g = grid[jy * nx + ix].0;
+                if !g.is_finite() {
+                    continue;
+                }
+                let mut top = true;
+                for (dx, dy) in [
+                    (-1i64, -1i64),
+                    (0, -1),
+                    (1, -1),
+                    (-1, 0),
+                    (1, 0),
+                    (-1, 1),
+                    (0, 1),
+                    (1, 1),
+                ] {
+                    let (x, y) = (ix as i64 + dx, jy as i64 + dy);
+                    if x >= 0 && y >= 0 && (x as usize) < nx && (y as usize) < ny {
+                        let h = grid[y as usize * nx + x as usize].0;
+                        if h > g || (h == g && (y as usize * nx + (x as usize)) < jy * nx + ix) {
+                            top = false;
+                            break;
+                        }
+                    }
+                }
+                if top {
+                    maxima.push((g, jy * nx + ix));
+                }
+            }
+        }
+        maxima.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let at = |idx: usize| {
+            Point::new(
+                min.x + (idx % nx) as Real * step,
+                min.y + (idx / nx) as Real * step,
+            )
+        };
+        let mut out: Vec<(Point, Real, Real)> = Vec::new();
+        for (g, idx) in maxima {
+            if out.len() >= k {
+                break;
+            }
+            let c = at(idx);
+            if out.iter().all(|o| o.0.dist(c) >= SCAN_SEPARATION) {
+                out.push((c, g, grid[idx].1));
+            }
+        }
+        out
     }
 
     /// Covariance of θ at `p`: the inverse Gauss-Newton Hessian.
@@ -783,31 +839,51 @@ impl<'a> Problem<'a> {
             }
             // Forward: add the best-scoring position while the refit gains.
             while f.params.sources() < self.cfg.max_sources {
-                let Some((c, _, i0)) = self.scan(&f) else {
-                    break;
-                };
-                let mut p = f.params.clone();
-                p.push_source(Source {
-                    x: c.x,
-                    y: c.y,
-                    intensity: i0.max(1.0),
-                });
-                // Only the decision matters for a candidate that is
-                // rejected: its fit stops once it clearly cannot gain the
-                // threshold.
-                let Some(cand) = self.fit_unless_hopeless(p, 100, Some(f.objective - threshold))
-                else {
-                    break;
-                };
-                let cand = self.prune_faint(cand);
-                if f.objective - cand.objective > threshold
-                    && cand.params.sources() > f.params.sources()
-                {
-                    f = cand;
-                    removals = None;
-                    changed = true;
-                } else {
-                    break;
+                // The best refit from the scan's strongest local maxima: the
+                // background field may have absorbed part of a weak source,
+                // so the scan's single best position is not always its.
+                let mut best: Option<Fit> = None;
+                for (c, _, i0) in self.scan_top(&f, SCAN_CANDIDATES) {
+                    let mut p = f.params.clone();
+                    // The field gives back what it took near the candidate.
+                    for (i, z) in self.ms.iter().enumerate() {
+                        if z.position().dist(c) <= SCAN_SEPARATION {
+                            for &(k, v) in &self.basis.rows[i] {
+                                if v > 0.3 {
+                                    p.theta[1 + k] = 0.0;
+                                }
+                            }
+                        }
+                    }
+                    p.push_source(Source {
+                        x: c.x,
+                        y: c.y,
+                        intensity: (2.0 * i0).max(1.0),
+                    });
+                    // Only the decision matters for a candidate that is
+                    // rejected: its fit stops once it clearly cannot gain
+                    // the threshold.
+                    let bar = best
+                        .as_ref()
+                        .map_or(f.objective - threshold, |b| b.objective);
+                    let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar)) else {
+                        continue;
+                    };
+                    let cand = self.prune_faint(cand);
+                    if f.objective - cand.objective > threshold
+                        && cand.params.sources() > f.params.sources()
+                        && best.as_ref().is_none_or(|b| cand.objective < b.objective)
+                    {
+                        best = Some(cand);
+                    }
+                }
+                match best {
+                    Some(cand) => {
+                        f = cand;
+                        removals = None;
+                        changed = true;
+                    }
+                    None => break,
                 }
             }
             if !changed {
@@ -913,6 +989,28 @@ pub fn refine(
         return None;
     }
     Some(Problem::new(cfg, &ms).refine(background, sources))
+}
+
+/// The refinement's background field over readings at `positions`: per
+/// reading its non-zero bump values (bump index, value), the number of
+/// bumps and their prior standard deviation (cps). No bumps without a
+/// field (`background_variation` = 0). The detection-limit map profiles
+/// this field out ([`crate::detection`]).
+#[derive(Debug, Clone)]
+pub struct BackgroundDesign {
+    pub rows: Vec<Vec<(usize, Real)>>,
+    pub len: usize,
+    pub prior_sd: Real,
+}
+
+/// [`BackgroundDesign`] of readings `ms` under `cfg`.
+pub fn background_design(cfg: &RefineConfig, ms: &[Measurement]) -> BackgroundDesign {
+    let b = Basis::new(cfg, ms);
+    BackgroundDesign {
+        rows: b.rows,
+        len: b.len,
+        prior_sd: b.prior_sd,
+    }
 }
 
 #[cfg(test)]

@@ -144,6 +144,8 @@ pub struct ActivePlanner {
     info_coverage: Option<CoverageTarget>,
     /// A point to steer at instead of the sub-goal cell's centre.
     goal_point: Option<Point>,
+    /// The detection planner's last choice found nothing worth a visit.
+    exhausted: bool,
     last_mode: Option<Mode>,
     /// Curiosity per free cell, from the last sub-goal choice.
     curiosity: Vec<Real>,
@@ -179,6 +181,7 @@ impl Default for ActivePlanner {
             subgoal: None,
             info_coverage: None,
             goal_point: None,
+            exhausted: false,
             last_mode: None,
             curiosity: Vec::new(),
             view: View32::default(),
@@ -311,6 +314,7 @@ impl ActivePlanner {
                 self.goal_point = Some(p);
             }
             self.info_coverage = None;
+            self.exhausted = false;
             return;
         }
         let Some(det) = world.detection else {
@@ -335,6 +339,7 @@ impl ActivePlanner {
             }
             self.info.coverage = t;
             self.info_coverage = t;
+            self.exhausted = t.is_none_or(|t| t.value == 0.0);
         }
     }
 
@@ -475,6 +480,7 @@ impl Planner for ActivePlanner {
                 mode,
                 turn_in_place: true,
                 subgoal,
+                exhausted: self.exhausted,
             };
         }
 
@@ -529,6 +535,7 @@ impl Planner for ActivePlanner {
             mode,
             turn_in_place: false,
             subgoal,
+            exhausted: self.exhausted,
         }
     }
 }

@@ -10,8 +10,11 @@
 //!   rate the current estimate predicts there (background and found
 //!   sources: near a strong found source the readings are noisy and worth
 //!   little, so the robot does not hover there). It gives point p the
-//!   information ΔS = k·w(c)/(d² + D²)², and its value is
+//!   information ΔS (the map's own increment, the local background field
+//!   profiled out: [`DetectionMap::increment`]), and its value is
 //!   Σ_p min(D(p), ΔS) / S*: the area (in map points) it clears.
+//!   When no cell is worth [`MIN_VALUE`], the map cannot be improved from
+//!   where the robot can go: the planner reports it exhausted.
 //! * **Choice.** Over the free cells other than the robot's own, the
 //!   highest value / (path cost + δ), the path cost that of the cell graph
 //!   (Dijkstra, plain distances). When no cell has value (the map is at the
@@ -76,21 +79,17 @@ impl<'a> CoverageModel<'a> {
     /// The value of a visit to free cell `cell` (map points cleared).
     pub fn value(&self, cell: usize) -> Real {
         let c = self.map.cells.centres()[cell];
-        let h2 = self.map.detector.height * self.map.detector.height;
-        let w = self.readings_per_visit
-            * self
-                .det
-                .reading_weight(self.estimate.predicted_rate(c, self.map.detector.height));
-        if !(w > 0.0 && self.need > 0.0) {
+        let rate = self.estimate.predicted_rate(c, self.map.detector.height);
+        if self.need.is_nan() || self.need <= 0.0 {
             return 0.0;
         }
         let info = self.det.information();
         let mut v = 0.0;
-        self.det.for_points_near(c, self.radius, |k, p, d2| {
+        self.det.for_points_near(c, self.radius, |k, p, _| {
             let deficit = self.need - info[k];
             if deficit > 0.0 && !self.masked(p) {
-                let g = 1.0 / (d2 + h2);
-                v += deficit.min(w * g * g);
+                let gain = self.det.increment(k, c, rate, self.readings_per_visit);
+                v += deficit.min(gain);
             }
         });
         v / self.need

@@ -121,6 +121,10 @@ pub struct Decision {
     pub turn_in_place: bool,
     /// The global planner's sub-goal cell, when it has one.
     pub subgoal: Option<usize>,
+    /// The detection planner finds no visit that would lower the
+    /// detection-limit map any more.
+    #[serde(default)]
+    pub exhausted: bool,
 }
 
 /// Everything a planner may look at for one decision.

@@ -82,6 +82,10 @@ pub struct Engine {
     detection: DetectionMap,
     stop: StopRule,
     target: Real,
+    /// `survey.detect_area`.
+    area: Real,
+    /// The planner's last decision found no visit worth making.
+    exhausted: bool,
     refine_cfg: RefineConfig,
     confirm: Confirm,
 }
@@ -99,6 +103,8 @@ impl Engine {
             detection: DetectionMap::new(DetectionConfig::from_scenario(scenario)),
             stop: scenario.survey.stop,
             target: scenario.survey.detect_intensity,
+            area: scenario.survey.detect_area,
+            exhausted: false,
             refine_cfg: RefineConfig::from_scenario(scenario),
             confirm: Confirm::default(),
         }
@@ -194,6 +200,10 @@ impl Engine {
                 .collect();
             c.previous = found.iter().map(|f| f.0).collect();
             c.chasing = 0;
+            // The engine's map stays the local approximation of its
+            // readings, without white noise: fast, and optimistic where
+            // points are seen only from afar (docs/detection.md). The
+            // final map is the statement.
             return c.candidates.iter().all(|c| c.1);
         }
         all_checked && !stale
@@ -234,7 +244,12 @@ impl Engine {
         let all_visited = self.visits.all_visited();
         let done = match self.stop {
             StopRule::Cells => all_visited,
-            StopRule::Detection => self.detection_done(z, &estimate, points_above_target == 0),
+            StopRule::Detection => {
+                let at = self
+                    .detection
+                    .area_at_target(self.target, &found, self.area);
+                self.detection_done(z, &estimate, at)
+            }
         };
         let investigate = self.unchecked_candidates();
         let decision = self.planner.as_mut().map(|p| {
@@ -249,6 +264,7 @@ impl Engine {
                 investigate: &investigate,
             })
         });
+        self.exhausted = decision.as_ref().is_some_and(|d| d.exhausted);
         Ok(Outcome {
             info,
             estimate,

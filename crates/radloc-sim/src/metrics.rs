@@ -108,6 +108,12 @@ pub struct RunMetrics {
     /// Final estimated − true mean background (cps).
     #[serde(default)]
     pub final_background_error: Option<Real>,
+    /// The final detection-limit map's p95 (cps at 1 m) and the fraction of
+    /// the free area at or below `survey.detect_intensity`.
+    #[serde(default)]
+    pub final_detection_p95: Option<Real>,
+    #[serde(default)]
+    pub final_detection_area: Option<Real>,
 }
 
 /// Folds per-iteration scores (iteration 1 first) into run metrics.
@@ -155,6 +161,8 @@ pub fn run_metrics(labels: &[String], scores: &[IterationScore]) -> RunMetrics {
         sources,
         final_intensity_rel_errors: Vec::new(),
         final_background_error: None,
+        final_detection_p95: None,
+        final_detection_area: None,
     }
 }
 

@@ -386,6 +386,12 @@ pub struct SeriesStats {
     /// Final false positives summed over the runs.
     #[serde(default)]
     pub final_false_positives: usize,
+    /// The final detection-limit map: p95 (cps at 1 m) and % of the free
+    /// area at or below the target, over the runs.
+    #[serde(default)]
+    pub detection_p95: Option<MeanSd>,
+    #[serde(default)]
+    pub detection_area_pct: Option<MeanSd>,
 }
 
 /// Aggregates the records of one series (in job order).
@@ -497,6 +503,18 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
             .iter()
             .map(|r| r.metrics.final_false_positives)
             .sum(),
+        detection_p95: mean_sd(
+            &records
+                .iter()
+                .filter_map(|r| r.metrics.final_detection_p95)
+                .collect::<Vec<_>>(),
+        ),
+        detection_area_pct: mean_sd(
+            &records
+                .iter()
+                .filter_map(|r| r.metrics.final_detection_area.map(|a| 100.0 * a))
+                .collect::<Vec<_>>(),
+        ),
     }
 }
 

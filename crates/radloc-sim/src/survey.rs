@@ -284,13 +284,20 @@ pub fn final_detection_map(
         (None, None) => (scenario.background.rate, Vec::new(), Vec::new()),
     };
     let mut map = DetectionMap::new(cfg);
+    let mut at = Vec::with_capacity(measurements.len());
+    let mut rates = Vec::with_capacity(measurements.len());
     for z in measurements {
         let p = z.position();
-        map.add(
-            p,
-            radloc_core::physics::expected_rate(p, background, &sources, h),
-        );
+        let rate = radloc_core::physics::expected_rate(p, background, &sources, h);
+        map.add(p, rate);
+        at.push(p);
+        rates.push(rate);
     }
+    let design = radloc_filter::refine::background_design(
+        &RefineConfig::from_scenario(scenario),
+        measurements,
+    );
+    map.correct(&design, &at, &rates);
     (map, found)
 }
 
@@ -318,6 +325,10 @@ impl SurveyRun {
         let mut m = run_metrics(&self.truth_labels, &self.scores);
         m.final_intensity_rel_errors = self.end.intensity_rel_errors.clone();
         m.final_background_error = (!self.records.is_empty()).then_some(self.end.background_error);
+        if let Some(d) = &self.detection_limit {
+            m.final_detection_p95 = d.p95_cps_at_1m;
+            m.final_detection_area = Some(d.area_fraction_below_target);
+        }
         m
     }
 

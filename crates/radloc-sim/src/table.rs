@@ -233,6 +233,18 @@ pub fn render_table(stats: &[SeriesStats], with_paper: bool, title: &str) -> Str
     );
     row(
         &mut out,
+        "Detection limit at the end, p95 (cps at 1 m)",
+        "",
+        col(&|s| ms(&s.detection_p95, 0), &|_| "–".into()),
+    );
+    row(
+        &mut out,
+        "Free area at or below the target limit at the end (%)",
+        "",
+        col(&|s| ms(&s.detection_area_pct, 1), &|_| "–".into()),
+    );
+    row(
+        &mut out,
         "False positives at the end (sum over runs)",
         "",
         col(&|s| s.final_false_positives.to_string(), &|_| "–".into()),

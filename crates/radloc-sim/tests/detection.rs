@@ -2,10 +2,11 @@
 //! half the mapped limit's intensity is claimed by the default method
 //! (filter, then refinement) in at most 10 % of seeded surveys; one of the
 //! limit's intensity should be found in at least 90 %. That second claim
-//! does NOT hold yet (3 of 40 at the worst interior point of this path):
-//! the map's local stand-in for the refinement's background field
-//! overstates the information of points seen only from 2 m or more, about
-//! threefold there. It is kept as an ignored test until the map is fixed.
+//! does NOT hold yet: 31 of 40 at the worst interior point of this path
+//! (the map profiles the refinement's whole background field out, and a
+//! refit started at the truth gains 13-20 nats there, as the map says; the
+//! refinement's search finds the source in 31 of the 40). It is kept as an
+//! ignored test until the search is better.
 //!
 //! The surveys are the reference site's lawn-mower path with 4 m between
 //! its lines (so that the map varies between them), without the site's
@@ -124,7 +125,7 @@ fn a_source_at_half_the_limit_is_not_claimed() {
 }
 
 #[test]
-#[ignore = "fails: the map is optimistic where points are seen only from afar (3/40 found)"]
+#[ignore = "fails: the refinement finds a source at the mapped limit in 31 of 40 runs, not 36"]
 fn a_source_at_the_limit_is_found() {
     let base = empty_site();
     let (at, limit) = worst_interior_point(&base);

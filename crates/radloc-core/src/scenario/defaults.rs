@@ -112,6 +112,10 @@ pub const KEYS: &[TableDoc] = &[
                 "detect_exclusion",
                 "Points this close to a found source are masked in the detection-limit map (m).",
             ),
+            (
+                "detect_area",
+                "Fraction of the free, unmasked area that must be at or below detect_intensity for stop = \"detection\" (1: all of it; corners the robot keeps away from may never be).",
+            ),
         ],
     },
     TableDoc {

@@ -144,6 +144,8 @@ pub struct SurveyParams {
     pub detect_grid: Real,
     /// Masking radius around found sources in the map (m).
     pub detect_exclusion: Real,
+    /// Fraction of the free, unmasked area that must be at the target.
+    pub detect_area: Real,
 }
 
 /// When an active survey ends (besides the iteration cap).
@@ -871,6 +873,19 @@ impl Scenario {
             },
             detect_grid: non_negative("survey.detect_grid", s.detect_grid)?,
             detect_exclusion: non_negative("survey.detect_exclusion", s.detect_exclusion)?,
+            detect_area: {
+                let a = s.detect_area;
+                if !(a > 0.0 && a <= 1.0) {
+                    return Err(invalid(
+                        "survey.detect_area",
+                        format!(
+                            "survey.detect_area must be above 0 and at most 1, got {}",
+                            Compact(a)
+                        ),
+                    ));
+                }
+                a
+            },
         };
 
         let f = &raw.filter;

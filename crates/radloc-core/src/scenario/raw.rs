@@ -164,6 +164,9 @@ pub struct RawSurvey {
     pub detect_grid: f64,
     /// Points this close to a found source are masked in the map (m).
     pub detect_exclusion: f64,
+    /// Fraction of the free, unmasked area that must be at or below
+    /// `detect_intensity` for `stop = "detection"`.
+    pub detect_area: f64,
 }
 
 impl Default for RawSurvey {
@@ -179,6 +182,7 @@ impl Default for RawSurvey {
             detect_confidence: 0.95,
             detect_grid: 0.0,
             detect_exclusion: 1.0,
+            detect_area: 1.0,
         }
     }
 }
