@@ -124,6 +124,79 @@ fn bench(c: &mut Criterion) {
     };
     decision("decision, local N=1e4", &local, Mode::Local);
 
+    // The detection planner choosing a new target, on the reference site
+    // (29 cells) and on the large field (about 420 cells), with a map of
+    // readings along lawn-mower lines 6 m apart over the lower half of the
+    // site (so that half the map has deficits). No particles are read.
+    for (name, site) in [
+        ("reference site", s.clone()),
+        (
+            "large field",
+            Scenario::load(
+                Some(std::path::Path::new(concat!(
+                    env!("CARGO_MANIFEST_DIR"),
+                    "/../../scenarios/large-field.toml"
+                ))),
+                &["planner.kind=\"detection\"".into()],
+            )
+            .expect("the large field scenario"),
+        ),
+    ] {
+        let dmap = Map::from_scenario(&site);
+        let mut det =
+            radloc_filter::DetectionMap::new(radloc_filter::DetectionConfig::from_scenario(&site));
+        let (min, max) = site.region.bbox();
+        let mut y = min.y + 1.0;
+        while y < 0.5 * (min.y + max.y) {
+            let mut x = min.x;
+            while x < max.x {
+                let p = Point::new(x, y);
+                if site.region.is_free(p) {
+                    det.add(p, 500.0);
+                }
+                x += 0.6;
+            }
+            y += 6.0;
+        }
+        let planner =
+            ActivePlanner::new().with_kind(radloc_core::scenario::PlannerKindParam::Detection);
+        let mut planner = planner;
+        planner.prepare(&dmap);
+        let c0 = site.region.centroid();
+        let robot = Pose {
+            x: c0.x,
+            y: c0.y,
+            heading: 0.0,
+        };
+        let pfd = ParticleFilter::new(
+            FilterConfig::from_scenario(&site),
+            stream_rng(1, 0, Stream::Filter),
+        );
+        let estd = pfd.peek_estimate();
+        let vis = Visits::new(dmap.cells.len(), dmap.survey.min_samples_per_cell);
+        let w = World {
+            map: &dmap,
+            filter: &pfd,
+            estimate: &estd,
+            step: &step,
+            pose: robot,
+            visits: &vis,
+            detection: Some(&det),
+            investigate: &[],
+        };
+        let cells = dmap.cells.len();
+        c.bench_function(
+            &format!("decision, detection planner, new target, {name} ({cells} cells)"),
+            |b| {
+                b.iter_batched(
+                    || planner.clone(),
+                    |mut p| black_box(p.decide(black_box(&w))),
+                    BatchSize::SmallInput,
+                )
+            },
+        );
+    }
+
     // Kernels.
     let pts: Vec<Point> = (0..5)
         .map(|k| Point::new(10.0 + 0.2 * k as Real, 5.0))
