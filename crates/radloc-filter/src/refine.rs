@@ -183,14 +183,42 @@ fn median(v: &mut [Real]) -> Real {
     }
 }
 
-/// The background bumps: centres, width and prior standard deviation, and
-/// for every reading its non-zero bump values.
+/// Widest window of bumps a reading sees, per axis (at most 9: the
+/// cutoff spans six widths and the grid spacing is at least one width).
+const WINDOW_MAX: usize = 12;
+
+/// The background bumps: their grid, width and prior standard deviation,
+/// and for every reading the window of bumps it sees. The values are not
+/// stored (that would be some thirty numbers per reading): a bump's value
+/// e^(−d²/(2w²)) is the product of an x and a y factor, and along an axis
+/// of the grid the factors follow g_(t+1) = g_t · a · b^(2t+1) with
+/// b = e^(−h²/(2w²)), so four numbers per reading give all of them.
 struct Basis {
     width: Real,
     prior_sd: Real,
-    /// Per reading: (bump index, value).
-    rows: Vec<Vec<(usize, Real)>>,
     len: usize,
+    nx: usize,
+    lo: Point,
+    h: Real,
+    reach2: Real,
+    /// b^(2t+1) for t = 0, 1, …
+    steps: [Real; WINDOW_MAX],
+    windows: Vec<Window>,
+}
+
+/// The bumps (i, j) a reading may see: i0 ≤ i < i0 + ni, j0 ≤ j < j0 + nj
+/// (those within the cutoff); the x factor of bump i0 + t is
+/// gx·ax^t·b^(t²), the y factor likewise.
+#[derive(Debug, Clone, Copy)]
+struct Window {
+    i0: u32,
+    j0: u32,
+    ni: u8,
+    nj: u8,
+    gx: Real,
+    ax: Real,
+    gy: Real,
+    ay: Real,
 }
 
 impl Basis {
@@ -198,8 +226,13 @@ impl Basis {
         let empty = Basis {
             width: 0.0,
             prior_sd: 0.0,
-            rows: vec![Vec::new(); ms.len()],
             len: 0,
+            nx: 0,
+            lo: Point::new(0.0, 0.0),
+            h: 1.0,
+            reach2: 0.0,
+            steps: [0.0; WINDOW_MAX],
+            windows: Vec::new(),
         };
         if !(cfg.background_variation > 0.0 && cfg.background_length > 0.0) {
             return empty;
@@ -224,32 +257,106 @@ impl Basis {
         let prior_sd = cfg.background_variation * h / (std::f64::consts::PI.sqrt() * w);
         let reach = BASIS_CUTOFF * w;
         let inv2w2 = 0.5 / (w * w);
-        let rows = ms
+        let mut steps = [0.0; WINDOW_MAX];
+        for (t, s) in steps.iter_mut().enumerate() {
+            *s = (-inv2w2 * h * h * (2 * t + 1) as Real).exp();
+        }
+        // One axis: the first index, the count, and the factors g, a.
+        let axis = |p: Real, lo: Real, n: usize| -> (usize, usize, Real, Real) {
+            let i0 = (((p - reach - lo) / h).floor().max(0.0)) as usize;
+            let i1 = ((((p + reach - lo) / h).ceil()) as usize).min(n - 1);
+            let count = if i1 >= i0 { i1 - i0 + 1 } else { 0 };
+            assert!(
+                count <= WINDOW_MAX,
+                "a bump window of {count} > {WINDOW_MAX}"
+            );
+            let d0 = p - (lo + i0 as Real * h);
+            (
+                (i0),
+                count,
+                (-d0 * d0 * inv2w2).exp(),
+                (2.0 * inv2w2 * h * d0).exp(),
+            )
+        };
+        let windows = ms
             .iter()
             .map(|m| {
-                let p = m.position();
-                let i0 = (((p.x - reach - lo.x) / h).floor().max(0.0)) as usize;
-                let i1 = ((((p.x + reach - lo.x) / h).ceil()) as usize).min(nx - 1);
-                let j0 = (((p.y - reach - lo.y) / h).floor().max(0.0)) as usize;
-                let j1 = ((((p.y + reach - lo.y) / h).ceil()) as usize).min(ny - 1);
-                let mut row = Vec::new();
-                for j in j0..=j1 {
-                    for i in i0..=i1 {
-                        let c = Point::new(lo.x + i as Real * h, lo.y + j as Real * h);
-                        let d2 = p.dist2(c);
-                        if d2 <= reach * reach {
-                            row.push((j * nx + i, (-d2 * inv2w2).exp()));
-                        }
-                    }
+                let (i0, ni, gx, ax) = axis(m.x, lo.x, nx);
+                let (j0, nj, gy, ay) = axis(m.y, lo.y, ny);
+                if ni == 0 || nj == 0 {
+                    return Window {
+                        i0: 0,
+                        j0: 0,
+                        ni: 0,
+                        nj: 0,
+                        gx: 0.0,
+                        ax: 0.0,
+                        gy: 0.0,
+                        ay: 0.0,
+                    };
                 }
-                row
+                Window {
+                    i0: i0 as u32,
+                    j0: j0 as u32,
+                    ni: ni as u8,
+                    nj: nj as u8,
+                    gx,
+                    ax,
+                    gy,
+                    ay,
+                }
             })
             .collect();
         Basis {
             width: w,
             prior_sd,
-            rows,
             len: nx * ny,
+            nx,
+            lo,
+            h,
+            reach2: reach * reach,
+            steps,
+            windows,
+        }
+    }
+
+    /// Calls `f(bump, value)` for every bump within the cutoff of reading
+    /// `r` (at `p`), in increasing bump order.
+    #[inline]
+    fn for_each(&self, r: usize, p: Point, mut f: impl FnMut(usize, Real)) {
+        if self.len == 0 {
+            return;
+        }
+        let w = &self.windows[r];
+        let (ni, nj) = (w.ni as usize, w.nj as usize);
+        let mut fx = [0.0; WINDOW_MAX];
+        let mut fy = [0.0; WINDOW_MAX];
+        let mut g = w.gx;
+        for t in 0..ni {
+            fx[t] = g;
+            g *= w.ax * self.steps[t];
+        }
+        let mut g = w.gy;
+        for u in 0..nj {
+            fy[u] = g;
+            g *= w.ay * self.steps[u];
+        }
+        let (i0, j0) = (w.i0 as usize, w.j0 as usize);
+        let mut dx2 = [0.0; WINDOW_MAX];
+        for (t, d) in dx2.iter_mut().enumerate().take(ni) {
+            let dx = p.x - (self.lo.x + (i0 + t) as Real * self.h);
+            *d = dx * dx;
+        }
+        for (u, &vy) in fy.iter().enumerate().take(nj) {
+            let j = j0 + u;
+            let dy = p.y - (self.lo.y + j as Real * self.h);
+            let dy2 = dy * dy;
+            let row = j * self.nx + i0;
+            for t in 0..ni {
+                if dx2[t] + dy2 <= self.reach2 {
+                    f(row + t, fx[t] * vy);
+                }
+            }
         }
     }
 }
@@ -356,9 +463,8 @@ impl<'a> Problem<'a> {
         let z = &self.ms[i];
         let d2h = self.cfg.height * self.cfg.height;
         let mut lam = theta[0];
-        for &(k, v) in &self.basis.rows[i] {
-            lam += theta[1 + k] * v;
-        }
+        self.basis
+            .for_each(i, z.position(), |k, v| lam += theta[1 + k] * v);
         for &(x, y, l) in src {
             let qi = 1.0 / ((z.x - x).powi(2) + (z.y - y).powi(2) + d2h);
             q.push(qi);
@@ -486,10 +592,10 @@ impl<'a> Problem<'a> {
             val.clear();
             idx.push(0);
             val.push(dmu);
-            for &(kb, b) in &self.basis.rows[i] {
+            self.basis.for_each(i, z.position(), |kb, b| {
                 idx.push(1 + kb);
                 val.push(dmu * b);
-            }
+            });
             for (j, &(x, y, l)) in ev.src.iter().enumerate() {
                 let q = ev.q[i * k + j];
                 let kk = 1 + p.m + 3 * j;
@@ -848,11 +954,11 @@ impl<'a> Problem<'a> {
                     // The field gives back what it took near the candidate.
                     for (i, z) in self.ms.iter().enumerate() {
                         if z.position().dist(c) <= SCAN_SEPARATION {
-                            for &(k, v) in &self.basis.rows[i] {
+                            self.basis.for_each(i, z.position(), |k, v| {
                                 if v > 0.3 {
                                     p.theta[1 + k] = 0.0;
                                 }
-                            }
+                            });
                         }
                     }
                     p.push_source(Source {
@@ -1006,8 +1112,17 @@ pub struct BackgroundDesign {
 /// [`BackgroundDesign`] of readings `ms` under `cfg`.
 pub fn background_design(cfg: &RefineConfig, ms: &[Measurement]) -> BackgroundDesign {
     let b = Basis::new(cfg, ms);
+    let rows = ms
+        .iter()
+        .enumerate()
+        .map(|(r, m)| {
+            let mut row = Vec::new();
+            b.for_each(r, m.position(), |k, v| row.push((k, v)));
+            row
+        })
+        .collect();
     BackgroundDesign {
-        rows: b.rows,
+        rows,
         len: b.len,
         prior_sd: b.prior_sd,
     }
@@ -1145,6 +1260,45 @@ mod tests {
                 g[k]
             );
         }
+    }
+
+    #[test]
+    fn bump_values_are_the_gaussians_within_the_cutoff() {
+        let cfg = config(65.0);
+        let ms = readings(&cfg, 500.0, &[], 0.0, 1);
+        let basis = Basis::new(&cfg, &ms);
+        let w = basis.width;
+        let (lo, h) = (basis.lo, basis.h);
+        let reach2 = (BASIS_CUTOFF * w).powi(2);
+        let ny = basis.len / basis.nx;
+        let mut seen = 0;
+        for (r, m) in ms.iter().enumerate().step_by(7) {
+            let mut got = Vec::new();
+            basis.for_each(r, m.position(), |k, v| got.push((k, v)));
+            // Every bump of the grid within the cutoff, in increasing order,
+            // with its value e^(−d²/(2w²)) to round-off.
+            let mut want = Vec::new();
+            for j in 0..ny {
+                for i in 0..basis.nx {
+                    let d2 = m
+                        .position()
+                        .dist2(Point::new(lo.x + i as Real * h, lo.y + j as Real * h));
+                    if d2 <= reach2 {
+                        want.push((j * basis.nx + i, (-d2 / (2.0 * w * w)).exp()));
+                    }
+                }
+            }
+            assert_eq!(got.len(), want.len(), "reading {r}");
+            for ((k, v), (kw, vw)) in got.iter().zip(&want) {
+                assert_eq!(k, kw);
+                assert!(
+                    (v - vw).abs() <= 1e-13 * vw,
+                    "reading {r}, bump {k}: {v} vs {vw}"
+                );
+            }
+            seen += got.len();
+        }
+        assert!(seen > 0);
     }
 
     #[test]
