@@ -187,13 +187,7 @@ pub fn detection_snapshot(
     run: &SurveyRun,
     truth: &[LabelledPoint],
 ) -> SnapshotData {
-    let last = run.records.last().map(|r| radloc_filter::Estimate {
-        expected_count: r.expected_count,
-        count: r.count,
-        count_fallback: false,
-        background: r.background,
-        sources: r.sources.clone(),
-    });
+    let last = run.last_estimate();
     let (map, found) = radloc_sim::survey::final_detection_map(
         scenario,
         &run.measurements,

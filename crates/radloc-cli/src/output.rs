@@ -17,7 +17,18 @@ pub fn summary_of(run: &SurveyRun, scenario: &Scenario) -> Summary {
         .iter()
         .map(|s| (s.position.x, s.position.y))
         .collect();
-    Summary::of(run, &scenario.name, &pos)
+    let mut s = Summary::of(run, &scenario.name, &pos);
+    if s.detection_limit.is_none() {
+        // The simulation makes the map only when the survey used one.
+        let last = run.last_estimate();
+        s.detection_limit = radloc_sim::survey::final_detection(
+            scenario,
+            &run.measurements,
+            run.refined.as_ref(),
+            last.as_ref(),
+        );
+    }
+    s
 }
 
 /// Writes summary.json (and measurements.csv when `with_measurements`).

@@ -497,6 +497,20 @@ impl DetectionMap {
         (profiled(&acc, sf) - self.approx[k]).max(0.0)
     }
 
+    /// The sub-grid stride [`DetectionMap::correct`] uses with `m1`
+    /// nuisance terms: 1 (every point) when that costs at most about 3·10⁸
+    /// operations.
+    pub fn exact_stride(&self, m1: usize) -> usize {
+        let budget = 3e8 / (m1 as Real * m1 as Real).max(1.0);
+        ((self.info.len() as Real / budget.max(1.0)).sqrt().ceil() as usize).max(1)
+    }
+
+    /// Counts `n` readings without adding their information (for a map
+    /// [`DetectionMap::correct`] then computes exactly at every point).
+    pub fn set_readings(&mut self, n: usize) {
+        self.readings = n;
+    }
+
     /// Sets the white over-dispersion σ_w² (cps²) of readings added from now on.
     pub fn set_white_variance(&mut self, white_var: Real) {
         if white_var.is_finite() && white_var >= 0.0 {
@@ -553,8 +567,7 @@ impl DetectionMap {
         };
         let l = chol.l();
         // Exact points: every `stride`-th in x and y.
-        let budget = 3e8 / (m1 as Real * m1 as Real).max(1.0);
-        let stride = ((self.info.len() as Real / budget.max(1.0)).sqrt().ceil() as usize).max(1);
+        let stride = self.exact_stride(m1);
         let d2h = self.cfg.height * self.cfg.height;
         let r2 = self.cfg.cutoff * self.cfg.cutoff;
         let mut exact_at: Vec<(usize, Real)> = Vec::new();

@@ -73,13 +73,21 @@ pub struct Outcome {
     pub done: bool,
 }
 
+/// Whether a survey of `scenario` keeps a detection-limit map as it goes:
+/// for `survey.stop = "detection"` or `planner.kind = "detection"`.
+pub fn uses_detection_map(scenario: &Scenario) -> bool {
+    scenario.survey.stop == StopRule::Detection
+        || scenario.planner.kind == radloc_core::scenario::PlannerKindParam::Detection
+}
+
 /// Filter + visit counting + optional planner.
 pub struct Engine {
     map: Map,
     filter: ParticleFilter,
     planner: Option<Box<dyn Planner>>,
     visits: Visits,
-    detection: DetectionMap,
+    /// Kept when the stop rule or the planner needs it.
+    detection: Option<DetectionMap>,
     stop: StopRule,
     target: Real,
     /// `survey.detect_area`.
@@ -100,7 +108,8 @@ impl Engine {
             map,
             planner,
             visits,
-            detection: DetectionMap::new(DetectionConfig::from_scenario(scenario)),
+            detection: uses_detection_map(scenario)
+                .then(|| DetectionMap::new(DetectionConfig::from_scenario(scenario))),
             stop: scenario.survey.stop,
             target: scenario.survey.detect_intensity,
             area: scenario.survey.detect_area,
@@ -209,9 +218,10 @@ impl Engine {
         all_checked && !stale
     }
 
-    /// The detection-limit map of the measurements so far.
-    pub fn detection(&self) -> &DetectionMap {
-        &self.detection
+    /// The detection-limit map of the measurements so far, when kept
+    /// ([`uses_detection_map`]).
+    pub fn detection(&self) -> Option<&DetectionMap> {
+        self.detection.as_ref()
     }
 
     pub fn map(&self) -> &Map {
@@ -237,17 +247,23 @@ impl Engine {
         self.visits.record(cell);
         let estimate = self.filter.estimate();
         let height = self.map.detector.height;
-        self.detection
-            .add(z.position(), estimate.predicted_rate(z.position(), height));
         let found = estimate.found_positions();
-        let points_above_target = self.detection.points_above(self.target, &found);
+        let mut points_above_target = 0;
+        if let Some(det) = self.detection.as_mut() {
+            det.add(z.position(), estimate.predicted_rate(z.position(), height));
+            points_above_target = det.points_above(self.target, &found);
+        }
         let all_visited = self.visits.all_visited();
         let done = match self.stop {
             StopRule::Cells => all_visited,
             StopRule::Detection => {
-                let at = self
-                    .detection
-                    .area_at_target(self.target, &found, self.area);
+                // At the target, or nothing the planner can reach would
+                // lower the map any more.
+                let at = self.exhausted
+                    || self
+                        .detection
+                        .as_ref()
+                        .is_some_and(|d| d.area_at_target(self.target, &found, self.area));
                 self.detection_done(z, &estimate, at)
             }
         };
@@ -260,7 +276,7 @@ impl Engine {
                 step: &info,
                 pose,
                 visits: &self.visits,
-                detection: Some(&self.detection),
+                detection: self.detection.as_ref(),
                 investigate: &investigate,
             })
         });

@@ -126,7 +126,9 @@ pub struct SurveyRun {
     #[serde(default)]
     pub end: EndScore,
     /// The detection-limit map of every measurement under the final
-    /// estimate ([`final_detection_map`]).
+    /// estimate ([`final_detection_map`]): made by the simulation when the
+    /// survey used one ([`crate::engine::uses_detection_map`]), else by
+    /// the caller that wants it (`radloc survey`, `radloc localize`).
     #[serde(default)]
     pub detection_limit: Option<DetectionSummary>,
     /// The rule that ended an active survey: "cells" or "detection"
@@ -317,6 +319,30 @@ pub fn final_detection(
 }
 
 impl SurveyRun {
+    /// The filter's estimate at the final iteration, from its record.
+    pub fn last_estimate(&self) -> Option<Estimate> {
+        self.records.last().map(|r| Estimate {
+            expected_count: r.expected_count,
+            count: r.count,
+            count_fallback: false,
+            background: r.background,
+            sources: r.sources.clone(),
+        })
+    }
+
+    /// Makes [`SurveyRun::detection_limit`] when the survey did not.
+    pub fn ensure_detection_limit(&mut self, scenario: &Scenario) {
+        if self.detection_limit.is_none() {
+            let last = self.last_estimate();
+            self.detection_limit = final_detection(
+                scenario,
+                &self.measurements,
+                self.refined.as_ref(),
+                last.as_ref(),
+            );
+        }
+    }
+
     pub fn iterations(&self) -> usize {
         self.records.len()
     }
@@ -518,12 +544,16 @@ pub fn run_active(
         &mut scores,
         opts.no_sources,
     );
-    let detection_limit = final_detection(
-        scenario,
-        &measurements,
-        refined.as_ref(),
-        last_estimate.as_ref(),
-    );
+    let detection_limit = crate::engine::uses_detection_map(scenario)
+        .then(|| {
+            final_detection(
+                scenario,
+                &measurements,
+                refined.as_ref(),
+                last_estimate.as_ref(),
+            )
+        })
+        .flatten();
     Ok(SurveyRun {
         planner: PlannerKind::Active,
         seed: opts.seed.seed,
@@ -643,12 +673,16 @@ pub fn replay(
         &mut scores,
         no_sources,
     );
-    let detection_limit = final_detection(
-        scenario,
-        measurements,
-        refined.as_ref(),
-        last_estimate.as_ref(),
-    );
+    let detection_limit = crate::engine::uses_detection_map(scenario)
+        .then(|| {
+            final_detection(
+                scenario,
+                measurements,
+                refined.as_ref(),
+                last_estimate.as_ref(),
+            )
+        })
+        .flatten();
     let visits: &Visits = engine.visits();
     Ok(SurveyRun {
         planner: kind,
