@@ -146,6 +146,10 @@ pub struct ActivePlanner {
     goal_point: Option<Point>,
     /// The detection planner's last choice found nothing worth a visit.
     exhausted: bool,
+    /// Decisions since the detection planner chose its sub-goal.
+    subgoal_age: usize,
+    /// Cells the detection planner gave up reaching.
+    blocked: Vec<usize>,
     last_mode: Option<Mode>,
     /// Curiosity per free cell, from the last sub-goal choice.
     curiosity: Vec<Real>,
@@ -182,6 +186,8 @@ impl Default for ActivePlanner {
             info_coverage: None,
             goal_point: None,
             exhausted: false,
+            subgoal_age: 0,
+            blocked: Vec::new(),
             last_mode: None,
             curiosity: Vec::new(),
             view: View32::default(),
@@ -331,8 +337,27 @@ impl ActivePlanner {
             }
             _ => false,
         };
+        self.subgoal_age += 1;
+        let keep = keep && {
+            let limit = coverage::SUBGOAL_PATIENCE
+                + self.info_coverage.map_or(0, |t| (4.0 * t.cost) as usize);
+            if self.subgoal_age > limit {
+                self.blocked.extend(self.subgoal);
+                false
+            } else {
+                true
+            }
+        };
         if !keep {
-            let t = coverage::coverage_target(map, det, world.estimate, world.visits, robot);
+            self.subgoal_age = 0;
+            let t = coverage::coverage_target(
+                map,
+                det,
+                world.estimate,
+                world.visits,
+                robot,
+                &self.blocked,
+            );
             self.subgoal = t.map(|t| t.cell);
             if t.is_some() {
                 self.stats.subgoals += 1;

@@ -15,7 +15,8 @@
 //!   Σ_p min(D(p), ΔS) / S*: the area (in map points) it clears.
 //!   When no cell is worth [`MIN_VALUE`], the map cannot be improved from
 //!   where the robot can go: the planner reports it exhausted.
-//! * **Choice.** Over the free cells other than the robot's own, the
+//! * **Choice.** Over the free cells other than the robot's own (and those
+//!   the planner gave up reaching: [`SUBGOAL_PATIENCE`]), the
 //!   highest value / (path cost + δ), the path cost that of the cell graph
 //!   (Dijkstra, plain distances). When no cell has value (the map is at the
 //!   target wherever the robot can improve it) the cheapest unvisited cell,
@@ -29,6 +30,11 @@ use radloc_filter::{DetectionMap, Estimate};
 /// Map points farther than this many cell sizes from a cell's centre do
 /// not count in its value.
 pub const VALUE_RADIUS_CELLS: Real = 2.0;
+
+/// A sub-goal not reached within this many iterations plus four per metre
+/// of path cost is given up, and its cell is not chosen again (the robot
+/// may be unable to get there).
+pub const SUBGOAL_PATIENCE: usize = 40;
 
 /// A value below this (map points) is no value.
 pub const MIN_VALUE: Real = 0.5;
@@ -109,6 +115,7 @@ pub fn coverage_target(
     estimate: &Estimate,
     visits: &Visits,
     robot: Point,
+    blocked: &[usize],
 ) -> Option<CoverageTarget> {
     let cells = &map.cells;
     let start = cells.nearest_free(robot)?;
@@ -117,7 +124,7 @@ pub fn coverage_target(
     let model = CoverageModel::new(map, det, estimate);
     let mut best: Option<(Real, CoverageTarget)> = None;
     for k in 0..cells.len() {
-        if Some(k) == own || !cost[k].is_finite() {
+        if Some(k) == own || !cost[k].is_finite() || blocked.contains(&k) {
             continue;
         }
         let value = model.value(k);
@@ -140,7 +147,7 @@ pub fn coverage_target(
         return Some(t);
     }
     (0..cells.len())
-        .filter(|&k| !visits.is_visited(k) && cost[k].is_finite())
+        .filter(|&k| !visits.is_visited(k) && cost[k].is_finite() && !blocked.contains(&k))
         .min_by(|&a, &b| cost[a].total_cmp(&cost[b]).then(a.cmp(&b)))
         .map(|k| CoverageTarget {
             cell: k,

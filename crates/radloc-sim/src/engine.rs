@@ -28,7 +28,8 @@ pub const STABLE_SHIFT: Real = 0.5;
 
 /// A candidate the robot has steered at for this many iterations without
 /// a reading within [`CHECK_RADIUS`] counts as checked (it may lie where
-/// the robot cannot go).
+/// the robot cannot go), and so does any later candidate within
+/// [`CHECK_RADIUS`] of it.
 pub const CHECK_PATIENCE: usize = 40;
 
 /// The check of `survey.stop = "detection"` (beyond the paper): when the
@@ -45,6 +46,8 @@ struct Confirm {
     candidates: Vec<(Point, bool)>,
     /// The candidates of the refinement before.
     previous: Vec<Point>,
+    /// Candidates given up on (CHECK_PATIENCE).
+    abandoned: Vec<Point>,
     /// Measurements held at the last refinement (None: never run).
     refined_at: Option<usize>,
     /// Measurements held when the last candidate was checked.
@@ -158,6 +161,7 @@ impl Engine {
                 {
                     cand.1 = true;
                     newly = true;
+                    c.abandoned.push(cand.0);
                 }
             }
         }
@@ -204,7 +208,9 @@ impl Engine {
                         .any(|m| m.position().dist(p) <= CHECK_RADIUS);
                     let settled =
                         sd <= SETTLED_SD || previous.iter().any(|q| q.dist(p) <= STABLE_SHIFT);
-                    (p, near && settled)
+                    // One given up on before is not chased again.
+                    let abandoned = c.abandoned.iter().any(|q| q.dist(p) <= CHECK_RADIUS);
+                    (p, (near && settled) || abandoned)
                 })
                 .collect();
             c.previous = found.iter().map(|f| f.0).collect();
