@@ -328,7 +328,9 @@ impl ActivePlanner {
             return;
         };
         let keep = match (self.subgoal, self.info_coverage) {
-            (Some(g), Some(t)) if t.cell == g && map.cells.free_cell_of(robot) != Some(g) => {
+            (Some(g), Some(t))
+                if t.cell == g && robot.dist(map.cells.centres()[g]) > coverage::REACHED =>
+            {
                 if t.value > 0.0 {
                     CoverageModel::new(map, det, world.estimate).value(g) >= MIN_VALUE
                 } else {

@@ -15,7 +15,8 @@
 //!   Σ_p min(D(p), ΔS) / S*: the area (in map points) it clears.
 //!   When no cell is worth [`MIN_VALUE`], the map cannot be improved from
 //!   where the robot can go: the planner reports it exhausted.
-//! * **Choice.** Over the free cells other than the robot's own (and those
+//! * **Choice.** Over the free cells other than the one whose centre the
+//!   robot is at ([`REACHED`]) (and those
 //!   the planner gave up reaching: [`SUBGOAL_PATIENCE`]), the
 //!   highest value / (path cost + δ), the path cost that of the cell graph
 //!   (Dijkstra, plain distances). When no cell has value (the map is at the
@@ -35,6 +36,10 @@ pub const VALUE_RADIUS_CELLS: Real = 2.0;
 /// of path cost is given up, and its cell is not chosen again (the robot
 /// may be unable to get there).
 pub const SUBGOAL_PATIENCE: usize = 40;
+
+/// A sub-goal is reached when the robot is this close to its centre (m):
+/// the visit the value models is made there.
+pub const REACHED: Real = 1.0;
 
 /// A value below this (map points) is no value.
 pub const MIN_VALUE: Real = 0.5;
@@ -119,7 +124,10 @@ pub fn coverage_target(
 ) -> Option<CoverageTarget> {
     let cells = &map.cells;
     let start = cells.nearest_free(robot)?;
-    let own = cells.free_cell_of(robot);
+    // The cell whose centre the robot is at (the visit just made).
+    let own = cells
+        .free_cell_of(robot)
+        .filter(|&k| robot.dist(cells.centres()[k]) <= REACHED);
     let cost = costs_from_start(cells, start, map.planner.eight_connected);
     let model = CoverageModel::new(map, det, estimate);
     let mut best: Option<(Real, CoverageTarget)> = None;

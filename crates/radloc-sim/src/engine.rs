@@ -18,6 +18,10 @@ use radloc_filter::{
 /// distance of it (m).
 pub const CHECK_RADIUS: Real = 1.5;
 
+/// After this many refinements of the detection stop's check, whatever
+/// they find counts as settled.
+pub const MAX_CHECK_REFINEMENTS: usize = 8;
+
 /// A candidate whose position sd (the larger of x and y) is at most this
 /// (m) is settled once a reading is within [`CHECK_RADIUS`] of it.
 pub const SETTLED_SD: Real = 0.1;
@@ -214,6 +218,13 @@ impl Engine {
                 })
                 .collect();
             c.previous = found.iter().map(|f| f.0).collect();
+            // A fit that keeps moving a source (a spurious one near the
+            // boundary, say) is not chased for ever.
+            if c.refinements >= MAX_CHECK_REFINEMENTS {
+                for cand in &mut c.candidates {
+                    cand.1 = true;
+                }
+            }
             c.chasing = 0;
             // The engine's map stays the local approximation of its
             // readings, without white noise: fast, and optimistic where

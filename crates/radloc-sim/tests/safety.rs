@@ -102,7 +102,6 @@ fn yard_with_close_sources() {
 const DETECTION: [&str; 2] = ["planner.kind=\"detection\"", "survey.stop=\"detection\""];
 
 #[test]
-#[ignore = "fails: 3 of 200 runs capped, the robot circling near the west boundary with sub-goal 11 or 4"]
 fn detection_planner_reference_site_200_runs() {
     check_scenario_with(None, 200, &DETECTION);
 }
