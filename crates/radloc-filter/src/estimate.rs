@@ -3,7 +3,7 @@
 use crate::align::{ReferenceMatch, align_subset, moments, moments_cached};
 use crate::particles::ParticleSet;
 use radloc_core::math::{Point, Real};
-use radloc_core::physics::source_rate;
+use radloc_core::physics::{Source, source_rate};
 use serde::{Deserialize, Serialize};
 
 /// Weight under which a source count is taken to hold no weight.
@@ -20,6 +20,17 @@ pub struct EstimatedSource {
     pub var_y: Real,
     /// var_x and var_y below the validity threshold (1.5 m²).
     pub valid: bool,
+}
+
+impl EstimatedSource {
+    /// Position and intensity as a plain [`Source`].
+    pub fn source(&self) -> Source {
+        Source {
+            x: self.x,
+            y: self.y,
+            intensity: self.intensity,
+        }
+    }
 }
 
 /// The filter's estimate at one iteration.
@@ -50,6 +61,16 @@ impl Estimate {
                 .valid_sources()
                 .map(|s| source_rate(s.intensity, p.dist2(Point::new(s.x, s.y)), height))
                 .sum::<Real>()
+    }
+
+    /// Every hypothesis as a plain [`Source`], valid or not.
+    pub fn as_sources(&self) -> Vec<Source> {
+        self.sources.iter().map(EstimatedSource::source).collect()
+    }
+
+    /// The valid hypotheses as plain [`Source`]s.
+    pub fn valid_as_sources(&self) -> Vec<Source> {
+        self.valid_sources().map(EstimatedSource::source).collect()
     }
 
     /// Positions of the valid sources (the sources found).

@@ -143,6 +143,17 @@ impl Refined {
     pub fn valid_sources(&self) -> impl Iterator<Item = &RefinedSource> {
         self.sources.iter().filter(|s| s.valid)
     }
+
+    /// The valid sources as plain [`Source`]s.
+    pub fn valid_as_sources(&self) -> Vec<Source> {
+        self.valid_sources()
+            .map(|s| Source {
+                x: s.x,
+                y: s.y,
+                intensity: s.intensity,
+            })
+            .collect()
+    }
 }
 
 /// Variance (cps²) of a reading over `dt` for true rate `rate`: the

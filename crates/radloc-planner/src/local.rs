@@ -20,15 +20,7 @@ use radloc_filter::{Estimate, ParticleFilter, View32};
 /// The estimate's sources as plain [`Source`]s (all r̂ of them, valid or
 /// not: θ̂ is the whole estimate).
 pub fn estimate_sources(estimate: &Estimate) -> Vec<Source> {
-    estimate
-        .sources
-        .iter()
-        .map(|s| Source {
-            x: s.x,
-            y: s.y,
-            intensity: s.intensity,
-        })
-        .collect()
+    estimate.as_sources()
 }
 
 /// The noise-free detected rate λ'(p, θ̂) (cps) of the estimate at `p`.

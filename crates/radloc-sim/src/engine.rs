@@ -6,7 +6,6 @@
 
 use radloc_core::math::{Point, Pose, Real};
 use radloc_core::measurement::Measurement;
-use radloc_core::physics::Source;
 use radloc_core::rng::RadRng;
 use radloc_core::scenario::{Scenario, StopRule};
 use radloc_filter::{
@@ -179,15 +178,7 @@ impl Engine {
         let all_checked = c.candidates.iter().all(|c| c.1);
         let stale = c.refined_at.is_none_or(|r| r < c.checked_at);
         if all_checked && stale {
-            let starts: Vec<Source> = estimate
-                .sources
-                .iter()
-                .map(|s| Source {
-                    x: s.x,
-                    y: s.y,
-                    intensity: s.intensity,
-                })
-                .collect();
+            let starts = estimate.as_sources();
             c.refinements += 1;
             c.refined_at = Some(n);
             let found: Vec<(Point, Real)> = refine(

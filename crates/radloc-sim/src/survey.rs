@@ -191,15 +191,7 @@ pub fn end_of_survey(
     let refined = match scenario.filter.method {
         FilterMethod::Paper => None,
         FilterMethod::Refined => {
-            let starts: Vec<Source> = last
-                .sources
-                .iter()
-                .map(|s| Source {
-                    x: s.x,
-                    y: s.y,
-                    intensity: s.intensity,
-                })
-                .collect();
+            let starts = last.as_sources();
             refine(
                 &RefineConfig::from_scenario(scenario),
                 measurements,
@@ -261,28 +253,11 @@ pub fn final_detection_map(
     let (background, sources, found): (Real, Vec<Source>, Vec<Point>) = match (refined, last) {
         (Some(r), _) => {
             cfg.white_var = r.white_noise_sd * r.white_noise_sd;
-            let v: Vec<Source> = r
-                .valid_sources()
-                .map(|s| Source {
-                    x: s.x,
-                    y: s.y,
-                    intensity: s.intensity,
-                })
-                .collect();
+            let v = r.valid_as_sources();
             let found = v.iter().map(|s| Point::new(s.x, s.y)).collect();
             (r.background, v, found)
         }
-        (None, Some(e)) => {
-            let v: Vec<Source> = e
-                .valid_sources()
-                .map(|s| Source {
-                    x: s.x,
-                    y: s.y,
-                    intensity: s.intensity,
-                })
-                .collect();
-            (e.background, v, e.found_positions())
-        }
+        (None, Some(e)) => (e.background, e.valid_as_sources(), e.found_positions()),
         (None, None) => (scenario.background.rate, Vec::new(), Vec::new()),
     };
     let mut map = DetectionMap::new(cfg);
