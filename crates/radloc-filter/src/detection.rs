@@ -469,6 +469,18 @@ impl DetectionMap {
         self.sums = sums;
     }
 
+    /// The local approximation's information of free point `k` over its
+    /// information without the background field (1 before any reading):
+    /// the share of a new reading's information the field leaves, about.
+    pub fn profile_ratio(&self, k: usize) -> Real {
+        let saa = self.sums.get(k * SUMS).copied().unwrap_or(0.0);
+        if saa > 0.0 {
+            (self.approx[k] / saa).clamp(0.0, 1.0)
+        } else {
+            1.0
+        }
+    }
+
     /// How much `readings` readings at `at` with true rate `rate` would add
     /// to the local approximation's information of free point `k`.
     pub fn increment(&self, k: usize, at: Point, rate: Real, readings: Real) -> Real {

@@ -10,8 +10,10 @@
 //!   rate the current estimate predicts there (background and found
 //!   sources: near a strong found source the readings are noisy and worth
 //!   little, so the robot does not hover there). It gives point p the
-//!   information ΔS (the map's own increment, the local background field
-//!   profiled out: [`DetectionMap::increment`]), and its value is
+//!   information ΔS: its information without the background field, times
+//!   the share the field has left of the point's information so far
+//!   ([`DetectionMap::profile_ratio`]; a cheap stand-in for the map's own
+//!   increment, [`DetectionMap::increment`]). Its value is
 //!   Σ_p min(D(p), ΔS) / S*: the area (in map points) it clears.
 //!   When no cell is worth [`MIN_VALUE`], the map cannot be improved from
 //!   where the robot can go: the planner reports it exhausted.
@@ -95,11 +97,17 @@ impl<'a> CoverageModel<'a> {
             return 0.0;
         }
         let info = self.det.information();
+        let w = self.readings_per_visit * self.det.reading_weight(rate);
+        let h2 = self.map.detector.height * self.map.detector.height;
         let mut v = 0.0;
-        self.det.for_points_near(c, self.radius, |k, p, _| {
+        self.det.for_points_near(c, self.radius, |k, p, d2| {
             let deficit = self.need - info[k];
             if deficit > 0.0 && !self.masked(p) {
-                let gain = self.det.increment(k, c, rate, self.readings_per_visit);
+                // The visit's information without the field, times the
+                // share the field has left of the point's information so
+                // far (a cheap stand-in for `DetectionMap::increment`).
+                let g = 1.0 / (d2 + h2);
+                let gain = w * g * g * self.det.profile_ratio(k);
                 v += deficit.min(gain);
             }
         });
