@@ -481,34 +481,6 @@ impl DetectionMap {
         }
     }
 
-    /// How much `readings` readings at `at` with true rate `rate` would add
-    /// to the local approximation's information of free point `k`.
-    pub fn increment(&self, k: usize, at: Point, rate: Real, readings: Real) -> Real {
-        let w = readings * self.reading_weight(rate);
-        if !(w > 0.0 && k < self.info.len()) {
-            return 0.0;
-        }
-        let p = self.centres[k];
-        let d2 = at.dist2(p);
-        if d2 > self.cfg.cutoff * self.cfg.cutoff {
-            return 0.0;
-        }
-        let sf = self.cfg.background_variation;
-        let mut acc = [0.0; SUMS];
-        acc.copy_from_slice(&self.sums[k * SUMS..(k + 1) * SUMS]);
-        accumulate(
-            &mut acc,
-            w,
-            d2,
-            at,
-            p,
-            self.cfg.height,
-            sf,
-            self.cfg.background_length,
-        );
-        (profiled(&acc, sf) - self.approx[k]).max(0.0)
-    }
-
     /// The sub-grid stride [`DetectionMap::correct`] uses with `m1`
     /// nuisance terms: 1 (every point) when that costs at most about 3·10⁸
     /// operations.
@@ -681,17 +653,9 @@ impl DetectionMap {
         found.iter().any(|s| s.dist2(self.centres[k]) <= r2)
     }
 
-    /// Free, unmasked points whose limit is above `target`.
-    pub fn points_above(&self, target: Real, found: &[Point]) -> usize {
-        let need = self.required_information(target);
-        (0..self.info.len())
-            .filter(|&k| self.info[k] < need && !self.masked(k, found))
-            .count()
-    }
-
-    /// Whether at most the fraction 1 − `area` of the free, unmasked points
-    /// is above `target`.
-    pub fn area_at_target(&self, target: Real, found: &[Point], area: Real) -> bool {
+    /// Free, unmasked points whose limit is above `target`, and all free,
+    /// unmasked points: one pass.
+    pub fn above_and_kept(&self, target: Real, found: &[Point]) -> (usize, usize) {
         let need = self.required_information(target);
         let (mut kept, mut above) = (0usize, 0usize);
         for k in 0..self.info.len() {
@@ -702,7 +666,25 @@ impl DetectionMap {
                 }
             }
         }
+        (above, kept)
+    }
+
+    /// Free, unmasked points whose limit is above `target`.
+    pub fn points_above(&self, target: Real, found: &[Point]) -> usize {
+        self.above_and_kept(target, found).0
+    }
+
+    /// Whether `above` of `kept` points above the target leave the fraction
+    /// `area` at or below it.
+    pub fn area_met(above: usize, kept: usize, area: Real) -> bool {
         above as Real <= (1.0 - area.clamp(0.0, 1.0)) * kept as Real + 1e-9
+    }
+
+    /// Whether at most the fraction 1 − `area` of the free, unmasked points
+    /// is above `target`.
+    pub fn area_at_target(&self, target: Real, found: &[Point], area: Real) -> bool {
+        let (above, kept) = self.above_and_kept(target, found);
+        Self::area_met(above, kept, area)
     }
 
     /// The map's figures with target `target` and the sources `found`.
@@ -750,18 +732,6 @@ impl DetectionMap {
             measurements: self.readings,
         }
     }
-}
-
-/// A map of `readings` ((x, y) and true rate) from scratch.
-pub fn detection_map(
-    cfg: DetectionConfig,
-    readings: impl IntoIterator<Item = (Point, Real)>,
-) -> DetectionMap {
-    let mut m = DetectionMap::new(cfg);
-    for (p, rate) in readings {
-        m.add(p, rate);
-    }
-    m
 }
 
 #[cfg(test)]

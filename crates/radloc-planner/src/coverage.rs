@@ -13,7 +13,7 @@
 //!   information ΔS: its information without the background field, times
 //!   the share the field has left of the point's information so far
 //!   ([`DetectionMap::profile_ratio`]; a cheap stand-in for the map's own
-//!   increment, [`DetectionMap::increment`]). Its value is
+//!   increment). Its value is
 //!   Σ_p min(D(p), ΔS) / S*: the area (in map points) it clears.
 //!   When no cell is worth [`MIN_VALUE`], the map cannot be improved from
 //!   where the robot can go: the planner reports it exhausted.
@@ -105,7 +105,7 @@ impl<'a> CoverageModel<'a> {
             if deficit > 0.0 && !self.masked(p) {
                 // The visit's information without the field, times the
                 // share the field has left of the point's information so
-                // far (a cheap stand-in for `DetectionMap::increment`).
+                // far (a cheap stand-in for the local approximation's increment).
                 let g = 1.0 / (d2 + h2);
                 let gain = w * g * g * self.det.profile_ratio(k);
                 v += deficit.min(gain);

@@ -256,10 +256,10 @@ impl Engine {
         let estimate = self.filter.estimate();
         let height = self.map.detector.height;
         let found = estimate.found_positions();
-        let mut points_above_target = 0;
+        let (mut points_above_target, mut kept) = (0, 0);
         if let Some(det) = self.detection.as_mut() {
             det.add(z.position(), estimate.predicted_rate(z.position(), height));
-            points_above_target = det.points_above(self.target, &found);
+            (points_above_target, kept) = det.above_and_kept(self.target, &found);
         }
         let all_visited = self.visits.all_visited();
         let done = match self.stop {
@@ -268,10 +268,8 @@ impl Engine {
                 // At the target, or nothing the planner can reach would
                 // lower the map any more.
                 let at = self.exhausted
-                    || self
-                        .detection
-                        .as_ref()
-                        .is_some_and(|d| d.area_at_target(self.target, &found, self.area));
+                    || (self.detection.is_some()
+                        && DetectionMap::area_met(points_above_target, kept, self.area));
                 self.detection_done(z, &estimate, at)
             }
         };
