@@ -35,6 +35,10 @@ impl SurveyObserver for Progress<'_> {
         self.inner.on_iteration(view);
         self.bar.inc(1);
     }
+
+    fn wants_engine(&self, iteration: usize, last: bool) -> bool {
+        self.inner.wants_engine(iteration, last)
+    }
 }
 
 fn progress_bar(len: usize) -> ProgressBar {

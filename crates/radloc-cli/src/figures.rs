@@ -160,19 +160,32 @@ impl FigureObserver {
     }
 }
 
+impl FigureObserver {
+    /// A snapshot is drawn at `it`.
+    fn snapshot_at(&self, it: usize, last: bool) -> bool {
+        self.spec.iterations.binary_search(&it).is_ok() || (self.spec.final_one && last)
+    }
+
+    /// A GIF frame is taken at `it`.
+    fn frame_at(&self, it: usize, last: bool) -> bool {
+        self.gif_every
+            .is_some_and(|k| it % k == 1 || k == 1 || last)
+    }
+}
+
 impl SurveyObserver for FigureObserver {
+    fn wants_engine(&self, iteration: usize, last: bool) -> bool {
+        self.snapshot_at(iteration, last) || self.frame_at(iteration, last)
+    }
+
     fn on_iteration(&mut self, view: &IterationView<'_>) {
         let t0 = Instant::now();
         let it = view.record.iteration;
-        let wanted =
-            self.spec.iterations.binary_search(&it).is_ok() || (self.spec.final_one && view.last);
-        if wanted {
+        if self.snapshot_at(it, view.last) {
             let s = self.snapshot(view, HEATMAP_CELLS);
             self.snapshots.push(s);
         }
-        if let Some(k) = self.gif_every
-            && (it % k == 1 || k == 1 || view.last)
-        {
+        if self.frame_at(it, view.last) {
             let s = self.snapshot(view, HEATMAP_CELLS / 2);
             self.gif_frames.push(s);
         }

@@ -8,6 +8,11 @@
 
 use crate::particles::ParticleSet;
 use radloc_core::math::Real;
+use rayon::prelude::*;
+
+/// Particles per parallel task of the matching passes: each particle is
+/// matched on its own, so the result is the same on any number of threads.
+const MATCH_CHUNK: usize = 512;
 
 /// Largest source count matched exhaustively (4! = 24 permutations).
 pub const EXHAUSTIVE_MAX: usize = 4;
@@ -364,16 +369,27 @@ fn align_core(
         let target = positions(ps, reference, k);
         cache.perm.clear();
         cache.perm.resize(ps.len() * k, 0);
-        for i in (0..ps.len()).filter(|&i| ps.count(i) == k) {
-            for (j, s) in src.iter_mut().enumerate() {
-                let q = ps.source(i, j);
-                *s = (q.x, q.y);
-            }
-            match_sources(&src, &target, &mut out);
-            for (slot, &o) in out.iter().enumerate() {
-                cache.perm[i * k + slot] = o as u8;
-            }
-        }
+        cache
+            .perm
+            .par_chunks_mut(k)
+            .with_min_len(MATCH_CHUNK)
+            .enumerate()
+            .for_each_init(
+                || (vec![(0.0, 0.0); k], vec![0usize; k]),
+                |(src, out), (i, pi)| {
+                    if ps.count(i) != k {
+                        return;
+                    }
+                    for (j, s) in src.iter_mut().enumerate() {
+                        let q = ps.source(i, j);
+                        *s = (q.x, q.y);
+                    }
+                    match_sources(src, &target, out);
+                    for (p, &o) in pi.iter_mut().zip(out.iter()) {
+                        *p = o as u8;
+                    }
+                },
+            );
         cache.key = Some(key);
     }
     let target: Vec<(Real, Real)> = {
@@ -429,8 +445,14 @@ fn align_core(
         .zip(&cache.anchor)
         .map(|(t, a)| (t.0 - a.0).hypot(t.1 - a.1))
         .sum();
-    let holds = |i: usize| cache.pass2_slack[i] > 2.0 * cache.pass2_diameter[i] * shift;
-    let fresh = members.iter().filter(|&&i| !holds(i)).count();
+    let fresh = {
+        let (slack, diameter) = (&cache.pass2_slack[..], &cache.pass2_diameter[..]);
+        let held = members
+            .iter()
+            .filter(|&&i| slack[i] > 2.0 * diameter[i] * shift)
+            .count();
+        members.len() - held
+    };
     if fresh * REANCHOR_SHARE > members.len() && shift > 0.0 {
         // Re-anchor at this mean: every member matched afresh and kept,
         // the other particles' matches dropped.
@@ -442,12 +464,16 @@ fn align_core(
         .zip(&cache.anchor)
         .map(|(t, a)| (t.0 - a.0).hypot(t.1 - a.1))
         .sum();
-    for (m, &i) in members.iter().enumerate() {
+    // The members whose kept match holds take it; the others are matched
+    // below.
+    let fresh = match k {
+        2 => copy_held::<2>(members, perm, cache, shift),
+        3 => copy_held::<3>(members, perm, cache, shift),
+        _ => copy_held::<4>(members, perm, cache, shift),
+    };
+    for m in fresh {
+        let i = members[m];
         let pm = &mut perm[m * k..(m + 1) * k];
-        if cache.pass2_slack[i] > 2.0 * cache.pass2_diameter[i] * shift {
-            pm.copy_from_slice(&cache.pass2_perm[i * k..(i + 1) * k]);
-            continue;
-        }
         gather(i, &mut src);
         let (best, second) = match_exhaustive(&src, &target, &mut out);
         for (p, &o) in pm.iter_mut().zip(&out) {
@@ -472,6 +498,32 @@ fn align_core(
         }
     }
     k
+}
+
+/// Copies the kept pass-2 match of every member for which it holds (its
+/// slack above 2·d·`shift`) into `perm` (by member); returns the other
+/// members' indices.
+fn copy_held<const K: usize>(
+    members: &[usize],
+    perm: &mut [u8],
+    cache: &ReferenceMatch,
+    shift: Real,
+) -> Vec<usize> {
+    let (slack, diameter, kept) = (
+        &cache.pass2_slack[..],
+        &cache.pass2_diameter[..],
+        &cache.pass2_perm[..],
+    );
+    let mut fresh = Vec::new();
+    for (m, (&i, pm)) in members.iter().zip(perm.chunks_exact_mut(K)).enumerate() {
+        if slack[i] > 2.0 * diameter[i] * shift {
+            let from: &[u8; K] = kept[i * K..(i + 1) * K].try_into().expect("K bytes");
+            pm.copy_from_slice(from);
+        } else {
+            fresh.push(m);
+        }
+    }
+    fresh
 }
 
 /// Weighted mean positions of the members under the pass-1 permutations

@@ -51,6 +51,7 @@
 use crate::refine::{BackgroundDesign, reading_variance};
 use radloc_core::Region;
 use radloc_core::math::{Point, Real};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Information of a reading is added only within this distance (m): at
@@ -512,10 +513,17 @@ impl DetectionMap {
     /// cost allows, about 3·10⁸ operations at most) and carried to the
     /// others as the ratio to the approximation at the nearest one.
     /// Readings added afterwards add their local increments.
-    pub fn correct(&mut self, design: &BackgroundDesign, at: &[Point], rates: &[Real]) {
+    ///
+    /// Returns false, changing nothing, when there is nothing to correct
+    /// (no reading or no free point) or the nuisance normal matrix is not
+    /// definite. With [`DetectionMap::exact_stride`] 1 the result does not
+    /// depend on the readings added before: a caller that only wants this
+    /// map may skip [`DetectionMap::add`] (and call
+    /// [`DetectionMap::set_readings`]) and add them only if this fails.
+    pub fn correct(&mut self, design: &BackgroundDesign, at: &[Point], rates: &[Real]) -> bool {
         let n = at.len().min(rates.len()).min(design.rows.len());
         if n == 0 || self.info.is_empty() {
-            return;
+            return false;
         }
         let m1 = design.len + 1;
         let w: Vec<Real> = (0..n).map(|i| self.reading_weight(rates[i])).collect();
@@ -547,40 +555,50 @@ impl DetectionMap {
             }
         }
         let Some(chol) = mm.cholesky() else {
-            return;
+            return false;
         };
         let l = chol.l();
         // Exact points: every `stride`-th in x and y.
         let stride = self.exact_stride(m1);
         let d2h = self.cfg.height * self.cfg.height;
         let r2 = self.cfg.cutoff * self.cfg.cutoff;
-        let mut exact_at: Vec<(usize, Real)> = Vec::new();
-        let mut u = nalgebra::DVector::<Real>::zeros(m1);
-        for (k, &g) in self.free.iter().enumerate() {
-            let (i, j) = (g % self.nx, g / self.nx);
-            if i % stride != stride / 2 || j % stride != stride / 2 {
-                continue;
-            }
-            let p = self.centres[k];
-            u.fill(0.0);
-            let mut saa = 0.0;
-            for r in 0..n {
-                let d2 = at[r].dist2(p);
-                if !(w[r] > 0.0 && d2 <= r2) {
-                    continue;
-                }
-                let gi = 1.0 / (d2 + d2h);
-                saa += w[r] * gi * gi;
-                u[0] += w[r] * gi;
-                for &(b, v) in &design.rows[r] {
-                    u[1 + b] += w[r] * gi * v;
-                }
-            }
-            let y = l.solve_lower_triangular(&u).unwrap_or_else(|| u.clone());
-            exact_at.push((k, (saa - y.norm_squared()).max(0.0)));
-        }
+        // Every exact point on its own (in parallel: each point's sums run
+        // over the readings in order, so the result is the same on any
+        // number of threads).
+        let picked: Vec<usize> = (0..self.free.len())
+            .filter(|&k| {
+                let g = self.free[k];
+                let (i, j) = (g % self.nx, g / self.nx);
+                i % stride == stride / 2 && j % stride == stride / 2
+            })
+            .collect();
+        let exact_at: Vec<(usize, Real)> = picked
+            .par_iter()
+            .map_init(
+                || nalgebra::DVector::<Real>::zeros(m1),
+                |u, &k| {
+                    let p = self.centres[k];
+                    u.fill(0.0);
+                    let mut saa = 0.0;
+                    for r in 0..n {
+                        let d2 = at[r].dist2(p);
+                        if !(w[r] > 0.0 && d2 <= r2) {
+                            continue;
+                        }
+                        let gi = 1.0 / (d2 + d2h);
+                        saa += w[r] * gi * gi;
+                        u[0] += w[r] * gi;
+                        for &(b, v) in &design.rows[r] {
+                            u[1 + b] += w[r] * gi * v;
+                        }
+                    }
+                    let y = l.solve_lower_triangular(u).unwrap_or_else(|| u.clone());
+                    (k, (saa - y.norm_squared()).max(0.0))
+                },
+            )
+            .collect();
         if exact_at.is_empty() {
-            return;
+            return false;
         }
         // Ratio to the approximation at each exact point, carried to the
         // nearest exact point's neighbours.
@@ -612,6 +630,7 @@ impl DetectionMap {
                 self.info[k] = (self.approx[k] * r).max(0.0);
             }
         }
+        true
     }
 
     /// The gain (nats) a source must bring with `n` readings:
@@ -766,6 +785,45 @@ mod tests {
             background_length: 3.0,
             cutoff: DEFAULT_CUTOFF,
         }
+    }
+
+    #[test]
+    fn the_exact_map_does_not_depend_on_the_readings_added_before() {
+        // final_detection_map skips the local approximation when every
+        // point is exact: the two ways must give the same map.
+        let s = radloc_core::scenario::Scenario::load(None, &[]).unwrap();
+        let ms: Vec<radloc_core::measurement::Measurement> = (0..300)
+            .map(|k| {
+                let t = k as Real;
+                radloc_core::measurement::Measurement {
+                    t,
+                    x: 1.0 + 0.06 * t,
+                    y: 10.0 + 6.0 * (0.05 * t).sin(),
+                    heading: None,
+                    cps: 500.0,
+                }
+            })
+            .collect();
+        let design =
+            crate::refine::background_design(&crate::refine::RefineConfig::from_scenario(&s), &ms);
+        let at: Vec<Point> = ms.iter().map(|m| m.position()).collect();
+        let rates: Vec<Real> = at.iter().map(|p| 500.0 + 10.0 * p.x).collect();
+        let mut with_adds = DetectionMap::new(DetectionConfig::from_scenario(&s));
+        for (&p, &r) in at.iter().zip(&rates) {
+            with_adds.add(p, r);
+        }
+        assert_eq!(with_adds.exact_stride(design.len + 1), 1);
+        assert!(with_adds.correct(&design, &at, &rates));
+        let mut without = DetectionMap::new(DetectionConfig::from_scenario(&s));
+        without.set_readings(at.len());
+        assert!(without.correct(&design, &at, &rates));
+        let (a, b) = (with_adds.limits(), without.limits());
+        assert_eq!(a, b);
+        assert!(a.iter().filter(|l| l.is_finite()).count() > a.len() / 2);
+        // Nothing to correct: false, and the map is left as it was.
+        let mut empty = DetectionMap::new(DetectionConfig::from_scenario(&s));
+        assert!(!empty.correct(&design, &[], &[]));
+        assert!(empty.limits().iter().all(|l| l.is_infinite()));
     }
 
     #[test]

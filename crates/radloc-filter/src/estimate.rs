@@ -123,20 +123,36 @@ pub fn estimate_with(
 ) -> Estimate {
     let mut mass = vec![0.0; ps.r_max() + 1];
     let mut expected = 0.0;
-    for (i, &wi) in w.iter().enumerate() {
-        let r = ps.count(i);
-        mass[r] += wi;
-        expected += wi * r as Real;
+    // A run of particles with the same count (the set is mostly sorted by
+    // count) sums in a register: the same additions in the same order as
+    // `mass[r] += w` particle by particle, without a store in the chain.
+    let counts = &ps.r[..w.len().min(ps.len())];
+    let mut i = 0;
+    while i < counts.len() {
+        let r = counts[i] as usize;
+        let mut acc = mass[r];
+        let rr = r as Real;
+        while i < counts.len() && counts[i] as usize == r {
+            acc += w[i];
+            expected += w[i] * rr;
+            i += 1;
+        }
+        mass[r] = acc;
     }
     // Σ w = 1 only up to round-off: keep E[r] within 0..r_max.
     let expected = expected.clamp(0.0, ps.r_max() as Real);
     let (count, count_fallback) = choose_count(&mass, expected);
     // Particles whose weight is below 1e-12 of the subset's largest change
     // the means by less than that relative amount: they are left out.
-    let wmax = (0..ps.len())
-        .filter(|&i| ps.count(i) == count)
-        .map(|i| w[i])
-        .fold(0.0, Real::max);
+    // The largest weight of the subset, in eight independent lanes (a
+    // maximum does not depend on the order it is taken in).
+    let mut lanes = [0.0 as Real; 8];
+    for (i, (&r, &wi)) in counts.iter().zip(w).enumerate() {
+        if r as usize == count {
+            lanes[i % 8] = lanes[i % 8].max(wi);
+        }
+    }
+    let wmax = lanes.into_iter().fold(0.0, Real::max);
     let floor = wmax * 1e-12;
     let members: Vec<usize> = (0..ps.len())
         .filter(|&i| ps.count(i) == count && (w[i] > floor || wmax == 0.0))

@@ -16,6 +16,7 @@ use radloc_core::rng::RadRng;
 use radloc_core::scenario::{FilterParams, Scenario};
 use rand::RngExt;
 use rand_distr::{Distribution, Gamma};
+use std::sync::Arc;
 use thiserror::Error;
 
 /// What the filter needs to know besides its own parameters.
@@ -69,7 +70,10 @@ pub struct StepInfo {
 pub struct ParticleFilter {
     cfg: FilterConfig,
     rng: RadRng,
-    ps: ParticleSet,
+    /// The particles. They change only at a resampling, which replaces
+    /// them: a holder of [`ParticleFilter::shared_particles`] keeps the set
+    /// it was given.
+    ps: Arc<ParticleSet>,
     log_w: Vec<Real>,
     w: Vec<Real>,
     scratch: Vec<Real>,
@@ -162,7 +166,7 @@ impl ParticleFilter {
             log_w: vec![-(n as Real).ln(); n],
             w: vec![1.0 / n as Real; n],
             scratch: vec![0.0; n],
-            ps,
+            ps: Arc::new(ps),
             iteration: 0,
             log_m_sum: Real::NEG_INFINITY,
             last: None,
@@ -179,6 +183,18 @@ impl ParticleFilter {
 
     pub fn particles(&self) -> &ParticleSet {
         &self.ps
+    }
+
+    /// The particles as a shared handle: the set of this iteration, kept
+    /// unchanged by later steps (for an estimate computed elsewhere).
+    pub fn shared_particles(&self) -> Arc<ParticleSet> {
+        Arc::clone(&self.ps)
+    }
+
+    /// The particle set's epoch: bumped at every resampling (the key of
+    /// [`crate::estimate::estimate_with`]'s cache).
+    pub fn epoch(&self) -> u64 {
+        self.epoch
     }
 
     /// Normalised weights.
@@ -320,7 +336,10 @@ impl ParticleFilter {
         );
         ps.sort_by_count_into(&mut spare);
         // ps now holds the sorted set; the old sets become the spare buffers.
-        let old = std::mem::replace(&mut self.ps, ps);
+        let old = std::mem::replace(&mut self.ps, Arc::new(ps));
+        // A set still shared (an estimate of it in progress elsewhere) is
+        // left to its holder; the next resampling allocates afresh.
+        let old = Arc::try_unwrap(old).unwrap_or_else(|_| ParticleSet::zeros(0, 1));
         self.spare = Some(Box::new((old, spare)));
         self.epoch += 1;
         self.log_w.fill(-(n as Real).ln());

@@ -124,23 +124,31 @@ fn bench(c: &mut Criterion) {
     };
     decision("decision, local N=1e4", &local, Mode::Local);
 
-    // The detection planner choosing a new target, on the reference site
-    // (29 cells) and on the large field (about 420 cells), with a map of
-    // readings along lawn-mower lines 6 m apart over the lower half of the
-    // site (so that half the map has deficits). No particles are read.
+    // Decisions against the size of the site (the scale table of
+    // BENCHMARKS.md): the reference site (29 cells), the medium field
+    // (about 100), the large field (about 420) and the huge field (about
+    // 1800).
+    //
+    // The detection planner choosing a new target, with a map of readings
+    // along lawn-mower lines 6 m apart over the lower half of the site (so
+    // that half the map has deficits); no particles are read. The paper's
+    // planner choosing a new sub-goal from a prior cloud of N = 10^4 (the
+    // curiosity of every cell), the robot at the centroid in a visited cell.
+    let site_file = |name: &str| {
+        Scenario::load(
+            Some(
+                &std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                    .join(format!("../../scenarios/{name}.toml")),
+            ),
+            &[],
+        )
+        .unwrap_or_else(|e| panic!("the {name} scenario: {e}"))
+    };
     for (name, site) in [
         ("reference site", s.clone()),
-        (
-            "large field",
-            Scenario::load(
-                Some(std::path::Path::new(concat!(
-                    env!("CARGO_MANIFEST_DIR"),
-                    "/../../scenarios/large-field.toml"
-                ))),
-                &["planner.kind=\"detection\"".into()],
-            )
-            .expect("the large field scenario"),
-        ),
+        ("medium field", site_file("medium-field")),
+        ("large field", site_file("large-field")),
+        ("huge field", site_file("huge-field")),
     ] {
         let dmap = Map::from_scenario(&site);
         let mut det =
@@ -191,6 +199,29 @@ fn bench(c: &mut Criterion) {
                 b.iter_batched(
                     || planner.clone(),
                     |mut p| black_box(p.decide(black_box(&w))),
+                    BatchSize::SmallInput,
+                )
+            },
+        );
+        let mut paper = ActivePlanner::new();
+        paper.prepare(&dmap);
+        let mut seen = Visits::new(dmap.cells.len(), dmap.survey.min_samples_per_cell);
+        let at = dmap.cells.free_cell_of(robot.position());
+        for _ in 0..dmap.survey.min_samples_per_cell {
+            seen.record(at);
+        }
+        let wp = World {
+            visits: &seen,
+            detection: None,
+            ..w
+        };
+        assert_eq!(paper.clone().decide(&wp).mode, Mode::Global);
+        c.bench_function(
+            &format!("decision, paper planner, new sub-goal, {name} ({cells} cells)"),
+            |b| {
+                b.iter_batched(
+                    || paper.clone(),
+                    |mut p| black_box(p.decide(black_box(&wp))),
                     BatchSize::SmallInput,
                 )
             },

@@ -79,6 +79,14 @@ pub struct Outcome {
     pub done: bool,
 }
 
+/// What [`Engine::step_filter`] knows of an iteration before its estimate.
+#[derive(Debug, Clone, Copy)]
+pub struct StepApart {
+    pub info: StepInfo,
+    pub cell: Option<usize>,
+    pub all_visited: bool,
+}
+
 /// Whether a survey of `scenario` keeps a detection-limit map as it goes:
 /// for `survey.stop = "detection"` or `planner.kind = "detection"`.
 pub fn uses_detection_map(scenario: &Scenario) -> bool {
@@ -246,6 +254,43 @@ impl Engine {
 
     pub fn planner_name(&self) -> Option<&str> {
         self.planner.as_deref().map(|p| p.name())
+    }
+
+    /// Whether the estimate of an iteration may be computed apart from
+    /// the steps ([`Engine::step_filter`]): nothing in the engine depends
+    /// on it (no planner, no detection-limit map, the cells stop rule).
+    pub fn estimates_apart(&self) -> bool {
+        self.planner.is_none() && self.detection.is_none() && self.stop == StopRule::Cells
+    }
+
+    /// [`Engine::step`] without the estimate, for an engine with
+    /// [`Engine::estimates_apart`]: the filter's step and the visit.
+    /// [`Engine::outcome_of`] completes the outcome once the estimate of
+    /// this iteration is known.
+    pub fn step_filter(&mut self, z: &Measurement) -> Result<StepApart, FilterError> {
+        debug_assert!(self.estimates_apart());
+        let info = self.filter.step(z)?;
+        let cell = self.map.cells.free_cell_of(z.position());
+        self.visits.record(cell);
+        Ok(StepApart {
+            info,
+            cell,
+            all_visited: self.visits.all_visited(),
+        })
+    }
+
+    /// The outcome [`Engine::step`] would have given, from the part of
+    /// [`Engine::step_filter`] and the iteration's estimate.
+    pub fn outcome_of(step: StepApart, estimate: Estimate) -> Outcome {
+        Outcome {
+            info: step.info,
+            estimate,
+            cell: step.cell,
+            decision: None,
+            all_visited: step.all_visited,
+            points_above_target: 0,
+            done: step.all_visited,
+        }
     }
 
     /// One iteration with measurement `z` taken at `pose`.

@@ -2,7 +2,7 @@
 //! (simulated once, then fed to the filter in original or reversed order)
 //! and the replay of recorded measurements. All run the [`Engine`].
 
-use crate::engine::{Engine, Outcome};
+use crate::engine::{Engine, Outcome, StepApart};
 use crate::metrics::{
     IterationScore, LOCALIZATION_RADIUS, RunMetrics, run_metrics, score_iteration,
 };
@@ -90,11 +90,25 @@ pub struct IterationView<'a> {
 /// never prints; observers do.
 pub trait SurveyObserver {
     fn on_iteration(&mut self, _view: &IterationView<'_>) {}
+
+    /// Whether [`SurveyObserver::on_iteration`] of `iteration` reads the
+    /// engine (the filter's particles, the visits, the map). When it does
+    /// not, a replay may compute estimates on a second thread and call
+    /// `on_iteration` later, with [`IterationView::engine`] at a later
+    /// iteration; the record, outcome and trajectory are always the
+    /// iteration's own. Default: it does.
+    fn wants_engine(&self, _iteration: usize, _last: bool) -> bool {
+        true
+    }
 }
 
 /// An observer that does nothing.
 pub struct NoObserver;
-impl SurveyObserver for NoObserver {}
+impl SurveyObserver for NoObserver {
+    fn wants_engine(&self, _iteration: usize, _last: bool) -> bool {
+        false
+    }
+}
 
 /// A finished survey.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -261,20 +275,42 @@ pub fn final_detection_map(
         (None, None) => (scenario.background.rate, Vec::new(), Vec::new()),
     };
     let mut map = DetectionMap::new(cfg);
-    let mut at = Vec::with_capacity(measurements.len());
-    let mut rates = Vec::with_capacity(measurements.len());
-    for z in measurements {
-        let p = z.position();
-        let rate = radloc_core::physics::expected_rate(p, background, &sources, h);
-        map.add(p, rate);
-        at.push(p);
-        rates.push(rate);
-    }
+    let (at, rates): (Vec<Point>, Vec<Real>) = measurements
+        .iter()
+        .map(|z| {
+            let p = z.position();
+            (
+                p,
+                radloc_core::physics::expected_rate(p, background, &sources, h),
+            )
+        })
+        .unzip();
     let design = radloc_filter::refine::background_design(
         &RefineConfig::from_scenario(scenario),
         measurements,
     );
-    map.correct(&design, &at, &rates);
+    let add_all = |map: &mut DetectionMap| {
+        for (&p, &rate) in at.iter().zip(&rates) {
+            map.add(p, rate);
+        }
+    };
+    if map.exact_stride(design.len + 1) == 1 {
+        // Every point is computed exactly: the local approximation
+        // would be overwritten, so it is built only if that fails.
+        let finite = at
+            .iter()
+            .zip(&rates)
+            .filter(|(p, r)| p.x.is_finite() && p.y.is_finite() && r.is_finite())
+            .count();
+        map.set_readings(finite);
+        if !map.correct(&design, &at, &rates) {
+            map.set_readings(0);
+            add_all(&mut map);
+        }
+    } else {
+        add_all(&mut map);
+        map.correct(&design, &at, &rates);
+    }
     (map, found)
 }
 
@@ -608,6 +644,114 @@ pub fn reversed(ms: &[Measurement]) -> Vec<Measurement> {
         .collect()
 }
 
+/// What the replay does with each iteration's outcome, in order: the
+/// engine, the observer, the iteration's index, its outcome and the poses
+/// so far.
+type Finish<'a> = dyn FnMut(&Engine, &mut dyn SurveyObserver, usize, Outcome, &[Pose]) + 'a;
+
+/// Recordings shorter than this are replayed on one thread.
+const APART_MIN: usize = 64;
+/// Iterations the estimates may lag behind the filter.
+const APART_DEPTH: usize = 16;
+
+/// The replay's loop with every iteration's estimate computed on a second
+/// thread while the filter goes on: the estimate is a function of the
+/// iteration's particle set (shared, not copied) and weights (copied), so
+/// the outcomes, and their order, are those of [`Engine::step`]. `finish`
+/// gets each outcome in order; an iteration whose state the observer
+/// wants is finished before the filter steps again. Returns the count of
+/// estimate fallbacks, or None, having done nothing, when no thread could
+/// be started.
+fn replay_apart(
+    engine: &mut Engine,
+    measurements: &[Measurement],
+    observer: &mut dyn SurveyObserver,
+    trajectory: &mut Vec<Pose>,
+    finish: &mut Finish<'_>,
+) -> Result<Option<usize>, FilterError> {
+    use radloc_filter::align::ReferenceMatch;
+    use radloc_filter::estimate::estimate_with;
+    use std::sync::{Arc, mpsc};
+    type Job = (Arc<radloc_filter::ParticleSet>, u64, Vec<Real>);
+    let valid_variance = engine.filter().config().params.valid_variance;
+    let (job_tx, job_rx) = mpsc::sync_channel::<Job>(APART_DEPTH);
+    // Unbounded: the estimator never waits for the filter's thread.
+    let (est_tx, est_rx) = mpsc::channel::<(Estimate, Vec<Real>)>();
+    std::thread::scope(|scope| {
+        let estimator = move || {
+            let mut cache = ReferenceMatch::default();
+            for (ps, epoch, w) in job_rx {
+                let e = estimate_with(&ps, &w, valid_variance, Some((epoch, &mut cache)));
+                drop(ps);
+                if est_tx.send((e, w)).is_err() {
+                    break;
+                }
+            }
+        };
+        if std::thread::Builder::new()
+            .name("estimates".into())
+            .spawn_scoped(scope, estimator)
+            .is_err()
+        {
+            // No second thread: nothing done, the caller steps as usual.
+            return Ok(None);
+        }
+        let mut pending = std::collections::VecDeque::new();
+        let mut spare: Vec<Vec<Real>> = Vec::new();
+        let mut fallbacks = 0;
+        let mut done = 0;
+        let mut take = |e: Estimate,
+                        w: Vec<Real>,
+                        engine: &Engine,
+                        observer: &mut dyn SurveyObserver,
+                        pending: &mut std::collections::VecDeque<StepApart>,
+                        spare: &mut Vec<Vec<Real>>,
+                        trajectory: &[Pose]| {
+            spare.push(w);
+            fallbacks += usize::from(e.count_fallback);
+            let step = pending.pop_front().expect("an estimate answers a step");
+            finish(
+                engine,
+                observer,
+                done,
+                Engine::outcome_of(step, e),
+                trajectory,
+            );
+            done += 1;
+        };
+        for (k, z) in measurements.iter().enumerate() {
+            let step = engine.step_filter(z)?;
+            trajectory.push(Pose::new(z.x, z.y, z.heading.unwrap_or(0.0)));
+            let f = engine.filter();
+            let mut w = spare.pop().unwrap_or_default();
+            w.clear();
+            w.extend_from_slice(f.weights());
+            pending.push_back(step);
+            if job_tx.send((f.shared_particles(), f.epoch(), w)).is_err() {
+                break;
+            }
+            let wants = observer.wants_engine(k + 1, k + 1 == measurements.len());
+            // What is ready; when the observer wants this iteration's
+            // state, everything up to it.
+            while !pending.is_empty() {
+                let got = if wants {
+                    est_rx.recv().ok()
+                } else {
+                    est_rx.try_recv().ok()
+                };
+                let Some((e, w)) = got else { break };
+                take(e, w, engine, observer, &mut pending, &mut spare, trajectory);
+            }
+        }
+        drop(job_tx);
+        while !pending.is_empty() {
+            let Ok((e, w)) = est_rx.recv() else { break };
+            take(e, w, engine, observer, &mut pending, &mut spare, trajectory);
+        }
+        Ok(Some(fallbacks))
+    })
+}
+
 /// Feeds recorded (or pre-simulated) measurements to the filter: the
 /// offline localization, and the systematic survey.
 pub fn replay(
@@ -625,21 +769,47 @@ pub fn replay(
     let mut scores = Vec::new();
     let mut trajectory = Vec::new();
     let mut last_estimate = None;
-    for (k, z) in measurements.iter().enumerate() {
-        let pose = Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
-        let o = engine.step(z, pose)?;
+    let mut fallbacks_apart = 0;
+    let mut finish = |engine: &Engine,
+                      observer: &mut dyn SurveyObserver,
+                      k: usize,
+                      o: Outcome,
+                      trajectory: &[Pose]| {
+        let z = &measurements[k];
+        let pose = trajectory[k];
         let rec = record_of(&o, z, pose, Mode::Systematic);
-        trajectory.push(pose);
         scores.push(score(&o, &truth));
         observer.on_iteration(&IterationView {
-            engine: &engine,
+            engine,
             record: &rec,
             outcome: &o,
-            trajectory: &trajectory,
+            trajectory: &trajectory[..=k],
             last: k + 1 == measurements.len(),
         });
         records.push(rec);
         last_estimate = Some(o.estimate);
+    };
+    let pose_of = |z: &Measurement| Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
+    let apart = if engine.estimates_apart() && measurements.len() >= APART_MIN {
+        replay_apart(
+            &mut engine,
+            measurements,
+            observer,
+            &mut trajectory,
+            &mut finish,
+        )?
+    } else {
+        None
+    };
+    if let Some(n) = apart {
+        fallbacks_apart = n;
+    } else {
+        for (k, z) in measurements.iter().enumerate() {
+            let pose = pose_of(z);
+            let o = engine.step(z, pose)?;
+            trajectory.push(pose);
+            finish(&engine, observer, k, o, &trajectory);
+        }
     }
     let (refined, end) = end_of_survey(
         scenario,
@@ -672,7 +842,7 @@ pub fn replay(
         completed: visits.all_visited(),
         visit_counts: visits.counts().to_vec(),
         min_samples: visits.min_samples(),
-        count_fallbacks: engine.filter().count_fallbacks(),
+        count_fallbacks: engine.filter().count_fallbacks() + fallbacks_apart,
         safety_violations: 0,
         truth_labels: truth_labels(scenario, no_sources),
         refined,

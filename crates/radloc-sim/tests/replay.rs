@@ -1,0 +1,129 @@
+//! The replay computes each iteration's estimate on a second thread while
+//! the filter goes on (`Engine::estimates_apart`). Its records, scores and
+//! end must be those of the engine stepped one iteration at a time, and an
+//! observer that reads the engine must see the engine at the iteration it
+//! is told about.
+
+use radloc_core::Scenario;
+use radloc_core::math::Pose;
+use radloc_core::rng::Stream;
+use radloc_sim::engine::Engine;
+use radloc_sim::survey::{
+    IterationView, NoObserver, PlannerKind, RunSeed, SurveyObserver, record_of, replay,
+    simulate_systematic,
+};
+
+fn site() -> Scenario {
+    Scenario::load(None, &["filter.particles=2000".into()]).unwrap()
+}
+
+/// Checks, at every iteration it wants, that the engine has taken exactly
+/// that many steps; wants every `every`-th.
+struct Watcher {
+    every: usize,
+    seen: Vec<usize>,
+    checked: usize,
+}
+
+impl SurveyObserver for Watcher {
+    fn wants_engine(&self, iteration: usize, _last: bool) -> bool {
+        iteration % self.every == 0
+    }
+
+    fn on_iteration(&mut self, v: &IterationView<'_>) {
+        let it = v.record.iteration;
+        self.seen.push(it);
+        if it % self.every == 0 {
+            assert_eq!(v.engine.filter().iteration(), it);
+            assert_eq!(v.trajectory.len(), it);
+            self.checked += 1;
+        }
+    }
+}
+
+#[test]
+fn the_replay_gives_what_stepping_one_iteration_at_a_time_gives() {
+    let s = site();
+    let seed = RunSeed { seed: 5, run: 2 };
+    let ms = simulate_systematic(&s, seed, false);
+    assert!(ms.len() > 400);
+
+    // The reference: the engine stepped by hand, the estimate in each step.
+    let mut engine = Engine::new(&s, seed.rng(Stream::Filter), None);
+    assert!(engine.estimates_apart());
+    let by_hand: Vec<String> = ms
+        .iter()
+        .map(|z| {
+            let pose = Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
+            let o = engine.step(z, pose).unwrap();
+            serde_json::to_string(&record_of(&o, z, pose, radloc_planner::Mode::Systematic))
+                .unwrap()
+        })
+        .collect();
+
+    let lagging = replay(
+        &s,
+        &ms,
+        seed,
+        PlannerKind::Systematic,
+        false,
+        &mut NoObserver,
+    )
+    .unwrap();
+    let mut w = Watcher {
+        every: 37,
+        seen: Vec::new(),
+        checked: 0,
+    };
+    let watched = replay(&s, &ms, seed, PlannerKind::Systematic, false, &mut w).unwrap();
+    for run in [&lagging, &watched] {
+        let records: Vec<String> = run
+            .records
+            .iter()
+            .map(|r| serde_json::to_string(r).unwrap())
+            .collect();
+        assert_eq!(records, by_hand);
+        assert_eq!(run.count_fallbacks, engine.filter().count_fallbacks());
+    }
+    assert_eq!(
+        serde_json::to_string(&lagging.scores).unwrap(),
+        serde_json::to_string(&watched.scores).unwrap()
+    );
+    assert_eq!(
+        serde_json::to_string(&lagging.end).unwrap(),
+        serde_json::to_string(&watched.end).unwrap()
+    );
+    // Every iteration, in order, and the wanted ones at their own state.
+    assert_eq!(w.seen, (1..=ms.len()).collect::<Vec<_>>());
+    assert_eq!(w.checked, ms.len() / 37);
+}
+
+#[test]
+fn a_short_or_bad_recording_is_replayed_as_before() {
+    let s = site();
+    let seed = RunSeed { seed: 5, run: 3 };
+    let mut ms = simulate_systematic(&s, seed, false);
+    // Shorter than the threshold for a second thread: still every record.
+    let short = replay(
+        &s,
+        &ms[..20],
+        seed,
+        PlannerKind::Systematic,
+        false,
+        &mut NoObserver,
+    )
+    .unwrap();
+    assert_eq!(short.records.len(), 20);
+    // A bad reading in the middle is the filter's error, not a hang or a
+    // silently shorter run.
+    ms[300].cps = f64::NAN;
+    let err = replay(
+        &s,
+        &ms,
+        seed,
+        PlannerKind::Systematic,
+        false,
+        &mut NoObserver,
+    );
+    assert!(err.is_err());
+}
