@@ -790,7 +790,11 @@ pub fn replay(
         last_estimate = Some(o.estimate);
     };
     let pose_of = |z: &Measurement| Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
-    let apart = if engine.estimates_apart() && measurements.len() >= APART_MIN {
+    // A second thread pays only when a core is free for it: not inside a
+    // study's pool (every core runs a survey there), not on one core.
+    let free_core = rayon::current_thread_index().is_none()
+        && std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+    let apart = if free_core && engine.estimates_apart() && measurements.len() >= APART_MIN {
         replay_apart(
             &mut engine,
             measurements,
