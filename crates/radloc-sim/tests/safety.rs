@@ -97,6 +97,26 @@ fn yard_with_close_sources() {
     check_scenario(Some("yard.toml"), 200);
 }
 
+#[test]
+fn medium_field() {
+    check_scenario(Some("medium-field.toml"), 200);
+}
+
+/// Several thousand iterations a run: `cargo test --release -p radloc-sim
+/// --test safety -- --ignored` (the figures are in BENCHMARKS.md).
+#[test]
+#[ignore = "about 3 minutes on 2 cores"]
+fn large_field_200_runs() {
+    check_scenario(Some("large-field.toml"), 200);
+}
+
+/// About 26 000 iterations a run.
+#[test]
+#[ignore = "about 3 minutes on 2 cores"]
+fn huge_field() {
+    check_scenario(Some("huge-field.toml"), 20);
+}
+
 /// The detection planner with the detection stop (it runs the refinement
 /// at each check, whatever `filter.method`).
 const DETECTION: [&str; 2] = ["planner.kind=\"detection\"", "survey.stop=\"detection\""];
