@@ -286,17 +286,18 @@ impl Session {
             .collect();
         self.scores
             .push(score_iteration(&valid, &self.truth, LOCALIZATION_RADIUS));
+        self.measurements.push(z);
         if let Some(obs) = self.observer.as_mut() {
             obs.on_iteration(&IterationView {
                 engine: &self.engine,
                 record: &rec,
                 outcome: &o,
                 trajectory: &self.trajectory,
+                measurements: &self.measurements,
                 last: o.done,
             });
         }
         self.records.push(rec);
-        self.measurements.push(z);
         // Counted as the simulated survey counts them: every command chosen
         // before the last cell is visited, the one at the cap included.
         if !self.completed() {

@@ -75,6 +75,20 @@ pub struct IterationRecord {
     pub command: Option<Command>,
 }
 
+impl IterationRecord {
+    /// The filter's estimate after this iteration, as recorded (the record
+    /// does not keep whether the source count fell back: `false`).
+    pub fn estimate(&self) -> Estimate {
+        Estimate {
+            expected_count: self.expected_count,
+            count: self.count,
+            count_fallback: false,
+            background: self.background,
+            sources: self.sources.clone(),
+        }
+    }
+}
+
 /// What an observer sees after every iteration.
 pub struct IterationView<'a> {
     pub engine: &'a Engine,
@@ -82,6 +96,9 @@ pub struct IterationView<'a> {
     pub outcome: &'a Outcome,
     /// Poses of all measurements so far, this one included.
     pub trajectory: &'a [Pose],
+    /// The measurements used so far, this one included (one per pose of
+    /// `trajectory`).
+    pub measurements: &'a [Measurement],
     /// This is the survey's final iteration.
     pub last: bool,
 }
@@ -95,8 +112,8 @@ pub trait SurveyObserver {
     /// engine (the filter's particles, the visits, the map). When it does
     /// not, a replay may compute estimates on a second thread and call
     /// `on_iteration` later, with [`IterationView::engine`] at a later
-    /// iteration; the record, outcome and trajectory are always the
-    /// iteration's own. Default: it does.
+    /// iteration; the record, outcome, trajectory and measurements are
+    /// always the iteration's own. Default: it does.
     fn wants_engine(&self, _iteration: usize, _last: bool) -> bool {
         true
     }
@@ -332,13 +349,7 @@ pub fn final_detection(
 impl SurveyRun {
     /// The filter's estimate at the final iteration, from its record.
     pub fn last_estimate(&self) -> Option<Estimate> {
-        self.records.last().map(|r| Estimate {
-            expected_count: r.expected_count,
-            count: r.count,
-            count_fallback: false,
-            background: r.background,
-            sources: r.sources.clone(),
-        })
+        self.records.last().map(IterationRecord::estimate)
     }
 
     /// Makes [`SurveyRun::detection_limit`] when the survey did not.
@@ -526,16 +537,17 @@ pub fn run_active(
         let o = engine.step(&z, pose)?;
         let rec = record_of(&o, &z, pose, Mode::Local);
         trajectory.push(pose);
+        measurements.push(z);
         scores.push(score(&o, &truth));
         observer.on_iteration(&IterationView {
             engine: &engine,
             record: &rec,
             outcome: &o,
             trajectory: &trajectory,
+            measurements: &measurements,
             last: o.done || it + 1 == cap,
         });
         records.push(rec);
-        measurements.push(z);
         last_estimate = Some(o.estimate);
         if o.done {
             completed = true;
@@ -784,6 +796,7 @@ pub fn replay(
             record: &rec,
             outcome: &o,
             trajectory: &trajectory[..=k],
+            measurements: &measurements[..=k],
             last: k + 1 == measurements.len(),
         });
         records.push(rec);
