@@ -6,6 +6,7 @@ use crate::outdir::OutDir;
 use anyhow::{Context, Result};
 use radloc_core::Scenario;
 use radloc_core::math::{Point, Real};
+use radloc_filter::{DetectionMap, DetectionSummary};
 use radloc_plot::{
     CellSquare, ErrorSeries, Estimate, FalsePositiveMeasure, FigureImage, FigureOptions,
     GifOptions, GridField, LabelledPoint, MapData, PlannerStudy, ProgressData, Report,
@@ -14,7 +15,7 @@ use radloc_plot::{
 };
 use radloc_sim::study::RunRecord;
 use radloc_sim::summary::Summary;
-use radloc_sim::survey::{IterationView, SurveyObserver, SurveyRun};
+use radloc_sim::survey::{IterationView, SurveyObserver, SurveyRun, final_detection_map};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -58,9 +59,71 @@ impl SnapshotSpec {
     }
 }
 
+/// What the heatmap of the snapshots and of the GIF's frames shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum SnapshotLayer {
+    /// The posterior mean count rate (cps, no dead time).
+    #[default]
+    Rate,
+    /// The detection limit (cps at 1 m) of the measurements taken so far:
+    /// the survey's own map when it keeps one (`survey.stop` or
+    /// `planner.kind` = "detection"), else the map of the measurements so
+    /// far under the estimate of that iteration.
+    Detection,
+}
+
+/// The detection-limit map as a snapshot's heatmap, with its figures.
+struct DetectionLayer {
+    field: GridField,
+    /// Colour-bar title.
+    label: String,
+    /// "max …, p95 … cps at 1 m; …% of the area ≤ target".
+    figures: String,
+    summary: DetectionSummary,
+}
+
+/// The limits of `map` on its own grid (NaN where a point is not free or
+/// no reading sees it) and its summary at `target` with the sources
+/// `found` masked.
+fn detection_layer(map: &DetectionMap, target: Real, found: &[Point]) -> DetectionLayer {
+    let summary = map.summary(target, found);
+    let (origin, step, nx, ny) = map.grid();
+    let mut values = vec![Real::NAN; nx * ny];
+    for (&k, l) in map.grid_indices().iter().zip(map.limits()) {
+        if l.is_finite() {
+            values[k] = l;
+        }
+    }
+    let cps = |v: Option<Real>| v.map_or("unbounded".to_string(), |v| format!("{v:.0}"));
+    DetectionLayer {
+        field: GridField {
+            origin,
+            cell: step,
+            nx,
+            ny,
+            values,
+        },
+        label: format!(
+            "detection limit (cps at 1 m, {:.0} %)",
+            100.0 * summary.confidence
+        ),
+        figures: format!(
+            "max {}, p95 {} cps at 1 m; {:.1} % of the area ≤ {:.0}",
+            cps(summary.max_cps_at_1m),
+            cps(summary.p95_cps_at_1m),
+            100.0 * summary.area_fraction_below_target,
+            target
+        ),
+        summary,
+    }
+}
+
 /// Collects snapshot data while a survey runs.
 pub struct FigureObserver {
     spec: SnapshotSpec,
+    layer: SnapshotLayer,
+    /// For the detection layer when the engine keeps no map.
+    scenario: Scenario,
     truth: Vec<LabelledPoint>,
     cell_size: Real,
     /// Every how many iterations a GIF frame is taken (None: no GIF).
@@ -74,6 +137,7 @@ impl FigureObserver {
     pub fn new(
         scenario: &Scenario,
         spec: SnapshotSpec,
+        layer: SnapshotLayer,
         gif_every: Option<usize>,
         no_sources: bool,
     ) -> Self {
@@ -88,6 +152,8 @@ impl FigureObserver {
         };
         Self {
             spec,
+            layer,
+            scenario: scenario.clone(),
             truth,
             cell_size: scenario.survey.cell_size,
             gif_every,
@@ -97,44 +163,46 @@ impl FigureObserver {
         }
     }
 
+    /// The detection limit as of `view`'s iteration: the engine's map when
+    /// it keeps one, else the measurements so far under the current
+    /// estimate ([`final_detection_map`] without a refinement).
+    fn detection_now(&self, view: &IterationView<'_>) -> DetectionLayer {
+        let target = self.scenario.survey.detect_intensity;
+        let estimate = &view.outcome.estimate;
+        match view.engine.detection() {
+            Some(map) => detection_layer(map, target, &estimate.found_positions()),
+            None => {
+                let (map, found) =
+                    final_detection_map(&self.scenario, view.measurements, None, Some(estimate));
+                detection_layer(&map, target, &found)
+            }
+        }
+    }
+
     fn snapshot(&self, view: &IterationView<'_>, heat_cells: usize) -> SnapshotData {
         let engine = view.engine;
         let map = engine.map();
         let filter = engine.filter();
         let region = &map.region;
         let mut snap = SnapshotData::new(region.clone(), view.record.iteration);
-        // The posterior's expected true rate (no dead time) over the free region.
-        let (min, max) = region.bbox();
-        let cell = (max.x - min.x).max(max.y - min.y) / heat_cells as Real;
-        let nx = (((max.x - min.x) / cell).ceil() as usize).max(1);
-        let ny = (((max.y - min.y) / cell).ceil() as usize).max(1);
-        let mut pts = Vec::new();
-        let mut idx = Vec::new();
-        for j in 0..ny {
-            for i in 0..nx {
-                let p = Point::new(
-                    min.x + (i as Real + 0.5) * cell,
-                    min.y + (j as Real + 0.5) * cell,
-                );
-                if region.is_free(p) {
-                    pts.push(p);
-                    idx.push(j * nx + i);
-                }
+        match self.layer {
+            SnapshotLayer::Rate => {
+                snap.field = Some(rate_field(filter, region, heat_cells));
+                snap.field_label = "posterior mean count rate (cps, no dead time)".into();
+                snap.subtitle = Some(format!(
+                    "{} planner, E[r] = {:.2}",
+                    view.record.mode.as_str(),
+                    view.record.expected_count
+                ));
+            }
+            SnapshotLayer::Detection => {
+                // The map's figures fill the title's width.
+                let d = self.detection_now(view);
+                snap.field = Some(d.field);
+                snap.field_label = d.label;
+                snap.subtitle = Some(d.figures);
             }
         }
-        let vals = filter.mean_true_rate_field(&pts, FIELD_PARTICLES);
-        let mut values = vec![Real::NAN; nx * ny];
-        for (k, v) in idx.into_iter().zip(vals) {
-            values[k] = v;
-        }
-        snap.field = Some(GridField {
-            origin: min,
-            cell,
-            nx,
-            ny,
-            values,
-        });
-        snap.field_label = "posterior mean count rate (cps, no dead time)".into();
         // Source hypotheses of particles drawn by weight.
         let ps = filter.particles();
         for i in filter.weighted_sample(DOT_PARTICLES) {
@@ -151,12 +219,46 @@ impl FigureObserver {
             centre: map.cells.centres()[k],
             side: self.cell_size,
         });
-        snap.subtitle = Some(format!(
-            "{} planner, E[r] = {:.2}",
-            view.record.mode.as_str(),
-            view.record.expected_count
-        ));
         snap
+    }
+}
+
+/// The posterior's expected true rate (no dead time) over the free region,
+/// `heat_cells` cells along the longer side.
+fn rate_field(
+    filter: &radloc_filter::ParticleFilter,
+    region: &radloc_core::Region,
+    heat_cells: usize,
+) -> GridField {
+    let (min, max) = region.bbox();
+    let cell = (max.x - min.x).max(max.y - min.y) / heat_cells as Real;
+    let nx = (((max.x - min.x) / cell).ceil() as usize).max(1);
+    let ny = (((max.y - min.y) / cell).ceil() as usize).max(1);
+    let mut pts = Vec::new();
+    let mut idx = Vec::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            let p = Point::new(
+                min.x + (i as Real + 0.5) * cell,
+                min.y + (j as Real + 0.5) * cell,
+            );
+            if region.is_free(p) {
+                pts.push(p);
+                idx.push(j * nx + i);
+            }
+        }
+    }
+    let vals = filter.mean_true_rate_field(&pts, FIELD_PARTICLES);
+    let mut values = vec![Real::NAN; nx * ny];
+    for (k, v) in idx.into_iter().zip(vals) {
+        values[k] = v;
+    }
+    GridField {
+        origin: min,
+        cell,
+        nx,
+        ny,
+        values,
     }
 }
 
@@ -207,27 +309,10 @@ pub fn detection_snapshot(
         run.refined.as_ref(),
         last.as_ref(),
     );
-    let target = scenario.survey.detect_intensity;
-    let summary = map.summary(target, &found);
-    let (origin, step, nx, ny) = map.grid();
-    let mut values = vec![Real::NAN; nx * ny];
-    for (&k, l) in map.grid_indices().iter().zip(map.limits()) {
-        if l.is_finite() {
-            values[k] = l;
-        }
-    }
+    let d = detection_layer(&map, scenario.survey.detect_intensity, &found);
     let mut snap = SnapshotData::new(scenario.region.clone(), run.records.len());
-    snap.field = Some(GridField {
-        origin,
-        cell: step,
-        nx,
-        ny,
-        values,
-    });
-    snap.field_label = format!(
-        "detection limit (cps at 1 m, {:.0} %)",
-        100.0 * summary.confidence
-    );
+    snap.field = Some(d.field);
+    snap.field_label = d.label;
     snap.trajectory = run.measurements.iter().map(|m| m.position()).collect();
     snap.estimates = match &run.refined {
         Some(r) => estimate_marks(r.sources.iter().map(|s| (s.x, s.y, s.valid))),
@@ -238,16 +323,9 @@ pub fn detection_snapshot(
                 .flat_map(|r| r.sources.iter().map(|s| (s.x, s.y, s.valid))),
         ),
     };
-    snap.estimate_radius = summary.exclusion_m;
+    snap.estimate_radius = d.summary.exclusion_m;
     snap.true_sources = truth.to_vec();
-    let cps = |v: Option<Real>| v.map_or("unbounded".to_string(), |v| format!("{v:.0}"));
-    snap.subtitle = Some(format!(
-        "max {}, p95 {} cps at 1 m; {:.1} % of the area ≤ {:.0}",
-        cps(summary.max_cps_at_1m),
-        cps(summary.p95_cps_at_1m),
-        100.0 * summary.area_fraction_below_target,
-        target
-    ));
+    snap.subtitle = Some(d.figures);
     snap
 }
 
@@ -300,11 +378,23 @@ pub fn draw_survey(
     report_figs.push(("Map: the region, its free cells shaded by samples taken (visited ones framed), the trajectory and the sources".to_string(), written[0].clone()));
     files.extend(written);
     // Snapshots.
+    let layer = match obs.layer {
+        SnapshotLayer::Rate => "posterior mean count rate".to_string(),
+        SnapshotLayer::Detection => format!(
+            "detection limit (cps at 1 m, {:.0} %) of the readings so far {} (blank: not free, or no reading sees it)",
+            100.0 * scenario.survey.detect_confidence,
+            if radloc_sim::engine::uses_detection_map(scenario) {
+                "from the survey's own map, each reading under the estimate of its moment"
+            } else {
+                "under the estimate of that iteration"
+            }
+        ),
+    };
     for s in &obs.snapshots {
         let stem = dir.figure(&format!("snapshot-{:03}", s.iteration))?;
         let written = draw_snapshot(s, &stem, &opts)
             .with_context(|| format!("cannot draw {}", stem.display()))?;
-        report_figs.push((format!("Iteration {}: posterior mean count rate, particles' source hypotheses, estimates (filled: valid) with their 1.5 m circles", s.iteration), written[0].clone()));
+        report_figs.push((format!("Iteration {}: {layer}, particles' source hypotheses, estimates (filled: valid) with their 1.5 m circles", s.iteration), written[0].clone()));
         files.extend(written);
     }
     // The refined estimate on the final snapshot's field.
@@ -321,8 +411,14 @@ pub fn draw_survey(
         let stem = dir.figure("refined")?;
         let written = draw_snapshot(&snap, &stem, &opts)
             .with_context(|| format!("cannot draw {}", stem.display()))?;
+        let field = match obs.layer {
+            SnapshotLayer::Rate => "the filter's final field and hypotheses",
+            SnapshotLayer::Detection => {
+                "the final snapshot's detection limit and the filter's hypotheses"
+            }
+        };
         report_figs.push((
-            "The refined estimate (a batch fit of every measurement; filled: valid) over the filter's final field and hypotheses".to_string(),
+            format!("The refined estimate (a batch fit of every measurement; filled: valid) over {field}"),
             written[0].clone(),
         ));
         files.extend(written);
@@ -457,7 +553,11 @@ pub fn draw_survey(
         .iter()
         .find(|p| p.extension().is_some_and(|e| e == "gif"))
     {
-        report = report.with_figure(ReportFigure::from_file("Animation of the survey", gif)?);
+        let caption = match obs.layer {
+            SnapshotLayer::Rate => "Animation of the survey".to_string(),
+            SnapshotLayer::Detection => format!("Animation of the survey: {layer}"),
+        };
+        report = report.with_figure(ReportFigure::from_file(caption, gif)?);
     }
     report = report.with_parameters(toml::to_string(&scenario.raw).unwrap_or_default());
     files.push(report.write(&dir.file("report.html")?)?);
@@ -578,6 +678,102 @@ pub fn markdown_table(md: &str) -> (Vec<String>, Vec<Vec<String>>) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use radloc_filter::DetectionConfig;
+    use radloc_sim::survey::{PlannerKind, RunSeed, replay, simulate_systematic};
+
+    /// The first 80 readings of the systematic survey replayed with the
+    /// detection layer drawn at iteration 20 and at the end (long enough
+    /// for the replay to compute estimates on a second thread).
+    fn detection_layer_run(set: &[&str]) -> (Scenario, SurveyRun, FigureObserver) {
+        let mut set: Vec<String> = set.iter().map(|s| s.to_string()).collect();
+        set.push("filter.particles=300".into());
+        let s = Scenario::load(None, &set).unwrap();
+        let seed = RunSeed { seed: 3, run: 0 };
+        let ms = simulate_systematic(&s, seed, false);
+        let spec = SnapshotSpec::parse("20,final").unwrap();
+        let mut obs = FigureObserver::new(&s, spec, SnapshotLayer::Detection, None, false);
+        let run = replay(
+            &s,
+            &ms[..80],
+            seed,
+            PlannerKind::Systematic,
+            false,
+            &mut obs,
+        )
+        .unwrap();
+        let drawn: Vec<usize> = obs.snapshots.iter().map(|x| x.iteration).collect();
+        assert_eq!(drawn, vec![20, 80]);
+        (s, run, obs)
+    }
+
+    fn values(snap: &SnapshotData) -> &[Real] {
+        &snap.field.as_ref().expect("a heatmap").values
+    }
+
+    /// The values' bits (NaN equals NaN).
+    fn bits(v: &[Real]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    /// The snapshot shows `map` as [`detection_layer`] draws it.
+    fn assert_shows(snap: &SnapshotData, map: &DetectionMap, found: &[Point], target: Real) {
+        let want = detection_layer(map, target, found);
+        assert_eq!(bits(values(snap)), bits(&want.field.values));
+        assert_eq!(snap.subtitle.as_deref(), Some(want.figures.as_str()));
+        assert_eq!(snap.field_label, "detection limit (cps at 1 m, 95 %)");
+    }
+
+    #[test]
+    fn without_an_engine_map_the_layer_at_k_is_the_map_of_the_first_k_readings() {
+        let (s, run, obs) = detection_layer_run(&[]);
+        assert!(!radloc_sim::engine::uses_detection_map(&s));
+        for snap in &obs.snapshots {
+            let k = snap.iteration;
+            let estimate = run.records[k - 1].estimate();
+            let (map, found) =
+                final_detection_map(&s, &run.measurements[..k], None, Some(&estimate));
+            assert_eq!(map.measurements(), k);
+            assert_shows(snap, &map, &found, s.survey.detect_intensity);
+        }
+        // And not the whole run's: the layer moved on between the two.
+        assert_ne!(
+            bits(values(&obs.snapshots[0])),
+            bits(values(&obs.snapshots[1]))
+        );
+    }
+
+    #[test]
+    fn with_an_engine_map_the_layer_at_k_is_that_map_as_it_stood_at_k() {
+        let (s, run, obs) = detection_layer_run(&["survey.stop=detection"]);
+        assert!(radloc_sim::engine::uses_detection_map(&s));
+        let h = s.detector.height;
+        for snap in &obs.snapshots {
+            // Rebuilt the way the engine builds it: each reading under the
+            // estimate after it.
+            let k = snap.iteration;
+            let mut map = DetectionMap::new(DetectionConfig::from_scenario(&s));
+            for (z, r) in run.measurements[..k].iter().zip(&run.records) {
+                map.add(z.position(), r.estimate().predicted_rate(z.position(), h));
+            }
+            let found = run.records[k - 1].estimate().found_positions();
+            assert_shows(snap, &map, &found, s.survey.detect_intensity);
+        }
+        // Readings only add information: no limit at iteration 20 is below
+        // the final one at the same point (up to rounding), many are above,
+        // and a point unbounded at the end was unbounded before.
+        let (early, end) = (values(&obs.snapshots[0]), values(&obs.snapshots[1]));
+        let mut higher = 0;
+        for (a, b) in early.iter().zip(end) {
+            if b.is_nan() {
+                assert!(a.is_nan(), "{a} at 20, unbounded at 80");
+            } else if a.is_nan() || *a > *b {
+                higher += 1;
+            } else {
+                assert!(*a >= *b * (1.0 - 1e-12), "{a} at 20 < {b} at 80");
+            }
+        }
+        assert!(higher > early.len() / 10, "{higher} of {}", early.len());
+    }
 
     #[test]
     fn parses_snapshot_lists() {

@@ -1,6 +1,6 @@
 //! Human and machine output of one survey, and the files of `--out`.
 
-use crate::figures::{FigureObserver, SnapshotSpec};
+use crate::figures::{FigureObserver, SnapshotLayer, SnapshotSpec};
 use crate::outdir::OutDir;
 use anyhow::{Context, Result, bail};
 use radloc_core::Real;
@@ -271,6 +271,11 @@ pub struct FigureArgs {
     /// [default: 25,56,100,200,final].
     #[arg(long, value_name = "LIST")]
     pub snapshots: Option<String>,
+    /// What the snapshots' and the GIF's heatmap shows (needs --out):
+    /// `rate`, the posterior mean count rate, or `detection`, the detection
+    /// limit (cps at 1 m) of the measurements so far [default: rate].
+    #[arg(long, value_enum, value_name = "LAYER")]
+    pub snapshot_layer: Option<SnapshotLayer>,
     /// Also write survey.gif, the snapshot view every few iterations (needs --out).
     #[arg(long)]
     pub animate: bool,
@@ -295,6 +300,7 @@ impl FigureArgs {
         for (given, flag) in [
             (self.animate, "--animate"),
             (self.snapshots.is_some(), "--snapshots"),
+            (self.snapshot_layer.is_some(), "--snapshot-layer"),
         ] {
             if given && !has_out {
                 bail!("{flag} draws figures, which are written only with --out DIR");
@@ -317,7 +323,13 @@ impl FigureArgs {
         let spec = SnapshotSpec::parse(self.snapshots.as_deref().unwrap_or(DEFAULT_SNAPSHOTS))?;
         let every = self.animate_every.unwrap_or(DEFAULT_ANIMATE_EVERY);
         Ok((has_out && !self.no_figures).then(|| {
-            FigureObserver::new(scenario, spec, self.animate.then_some(every), no_sources)
+            FigureObserver::new(
+                scenario,
+                spec,
+                self.snapshot_layer.unwrap_or_default(),
+                self.animate.then_some(every),
+                no_sources,
+            )
         }))
     }
 }

@@ -51,7 +51,15 @@ fn figure_options_need_out() {
     for cmd in [
         vec!["survey", "--animate"],
         vec!["survey", "--snapshots", "5,final"],
+        vec!["survey", "--snapshot-layer", "detection"],
         vec!["localize", "--measurements", "m.csv", "--animate"],
+        vec![
+            "localize",
+            "--measurements",
+            "m.csv",
+            "--snapshot-layer",
+            "rate",
+        ],
         vec![
             "localize",
             "--measurements",
@@ -78,6 +86,27 @@ fn figure_options_need_out() {
         &radloc(&["survey", "--out", &o, "--no-figures", "--animate"]),
         &["--animate", "--no-figures"],
     );
+    fails_with(
+        &radloc(&[
+            "survey",
+            "--out",
+            &o,
+            "--no-figures",
+            "--snapshot-layer",
+            "rate",
+        ]),
+        &["--snapshot-layer", "--no-figures"],
+    );
+    for cmd in ["survey", "localize"] {
+        fails_with(
+            &radloc(&[cmd, "--out", &o, "--snapshot-layer", "foo"]),
+            &[
+                "'foo'",
+                "--snapshot-layer",
+                "[possible values: rate, detection]",
+            ],
+        );
+    }
     fails_with(&radloc(&["survey", "--force"]), &["--out <DIR>"]);
     // Nothing was written for the refused commands.
     assert!(!d.join("out").join("summary.json").exists());
