@@ -20,10 +20,22 @@
 //! Replies ([`Reply`], tagged by `"type"`): `command` (to a measurement),
 //! `estimate`, `summary` (to a stop, and at the end of input) and `error`
 //! (to any line that could not be used; it changes nothing).
+//!
+//! | reply | fields |
+//! |---|---|
+//! | command | `t`, `iteration`, `command` (`v`, `omega`), `planner`, `turn_in_place`, `done`, `completed`, `capped`, `warning` (only for a pose outside the region), the estimate (`expected_source_count`, `estimated_background`, `estimated_sources`), `visited_cells`, `free_cells`, `detection_limit` (below) |
+//! | estimate | `t` (null before the first measurement), `iteration`, `done`, `completed`, `capped`, the estimate, `visited_cells`, `free_cells`, `detection_limit` |
+//! | summary | the session's `summary.json` (planner `online`) |
+//! | error | `error`: why the line was not used |
+//!
+//! `detection_limit` ([`DetectionLimit`]) is there only when the session
+//! keeps the in-survey detection-limit map (`survey.stop = "detection"` or
+//! `planner.kind = "detection"`); otherwise the field is left out and the
+//! replies are those of a session without it.
 
 use radloc_core::math::Real;
 use radloc_core::measurement::Measurement;
-use radloc_filter::EstimatedSource;
+use radloc_filter::{DetectionSummary, EstimatedSource};
 use radloc_planner::{Command, Mode};
 use radloc_sim::summary::Summary;
 use serde::{Deserialize, Serialize};
@@ -196,6 +208,44 @@ pub struct CommandReply {
     /// Free cells with at least `survey.min_samples_per_cell` samples.
     pub visited_cells: usize,
     pub free_cells: usize,
+    /// The in-survey detection-limit map's figures, when the session keeps
+    /// the map (module docs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection_limit: Option<DetectionLimit>,
+}
+
+/// The figures of the session's detection-limit map after the last
+/// measurement used: the engine's in-survey map (each reading under the
+/// estimate of its moment, the local background approximation), the one
+/// the detection stop and planner go by. It is optimistic where points were
+/// seen only from afar; the final map of the `summary` is the statement.
+/// The names are those of `detection_limit` in `summary.json`; a limit that
+/// is unbounded (a point no reading sees) is `null`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectionLimit {
+    /// Probability of detection the limits are stated at.
+    pub confidence: Real,
+    /// `survey.detect_intensity` (cps at 1 m).
+    pub target_cps_at_1m: Real,
+    /// The highest limit over the free area, without the points within
+    /// `survey.detect_exclusion` of a valid estimated source (cps at 1 m).
+    pub max_cps_at_1m: Option<Real>,
+    /// The 95th percentile of the limit over that area.
+    pub p95_cps_at_1m: Option<Real>,
+    /// Fraction of that area at or below the target.
+    pub area_fraction_below_target: Real,
+}
+
+impl From<&DetectionSummary> for DetectionLimit {
+    fn from(s: &DetectionSummary) -> Self {
+        Self {
+            confidence: s.confidence,
+            target_cps_at_1m: s.target_cps_at_1m,
+            max_cps_at_1m: s.max_cps_at_1m,
+            p95_cps_at_1m: s.p95_cps_at_1m,
+            area_fraction_below_target: s.area_fraction_below_target,
+        }
+    }
 }
 
 /// The answer to an estimate query.
@@ -212,6 +262,9 @@ pub struct EstimateReply {
     pub estimated_sources: Vec<EstimatedSource>,
     pub visited_cells: usize,
     pub free_cells: usize,
+    /// As in [`CommandReply::detection_limit`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub detection_limit: Option<DetectionLimit>,
 }
 
 /// The answer to a line that could not be used.
@@ -339,6 +392,7 @@ mod tests {
             estimated_sources: vec![],
             visited_cells: 2,
             free_cells: 9,
+            detection_limit: None,
         };
         let line = Reply::Command(c.clone()).to_line();
         assert!(line.starts_with(r#"{"type":"command","t":2.0,"iteration":3,"command":{"v":0.5,"omega":-0.39},"planner":"local""#), "{line}");

@@ -14,7 +14,9 @@
 //! error, and its measurement is not counted as used.
 
 use crate::gate::{Gate, Limits, Refusal, Verdict};
-use crate::protocol::{CommandReply, ErrorReply, EstimateReply, Reply, Request, parse_request};
+use crate::protocol::{
+    CommandReply, DetectionLimit, ErrorReply, EstimateReply, Reply, Request, parse_request,
+};
 use crate::record::Header;
 use crate::recovery::back_inside;
 use radloc_core::math::{Point, Pose, Real};
@@ -347,7 +349,25 @@ impl Session {
             estimated_sources: e.sources.clone(),
             visited_cells: visits.visited_count(),
             free_cells: visits.counts().len(),
+            detection_limit: self.detection_limit(e),
         }
+    }
+
+    /// The figures of the engine's detection-limit map with the valid
+    /// sources of `e` masked, when the engine keeps the map (None
+    /// otherwise: the field is left out of the reply).
+    ///
+    /// Made afresh for every reply: one pass over the map's points and a
+    /// sort of their limits ([`DetectionMap::summary`]). Measured: 50 µs
+    /// on the reference site (1 086 points; a reply's median latency is
+    /// 0.7 ms, BENCHMARKS.md) and 1.6 ms on `scenarios/large-field.toml`
+    /// (15 139 points), so no reply reuses an older one.
+    ///
+    /// [`DetectionMap::summary`]: radloc_filter::DetectionMap::summary
+    pub fn detection_limit(&self, e: &Estimate) -> Option<DetectionLimit> {
+        let map = self.engine.detection()?;
+        let s = map.summary(self.scenario.survey.detect_intensity, &e.found_positions());
+        Some(DetectionLimit::from(&s))
     }
 
     /// The answer to an estimate query.
@@ -365,6 +385,7 @@ impl Session {
             estimated_sources: e.sources.clone(),
             visited_cells: visits.visited_count(),
             free_cells: visits.counts().len(),
+            detection_limit: self.detection_limit(e),
         }
     }
 
