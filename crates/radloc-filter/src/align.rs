@@ -8,11 +8,6 @@
 
 use crate::particles::ParticleSet;
 use radloc_core::math::Real;
-use rayon::prelude::*;
-
-/// Particles per parallel task of the matching passes: each particle is
-/// matched on its own, so the result is the same on any number of threads.
-const MATCH_CHUNK: usize = 512;
 
 /// Largest source count matched exhaustively (4! = 24 permutations).
 pub const EXHAUSTIVE_MAX: usize = 4;
@@ -369,27 +364,16 @@ fn align_core(
         let target = positions(ps, reference, k);
         cache.perm.clear();
         cache.perm.resize(ps.len() * k, 0);
-        cache
-            .perm
-            .par_chunks_mut(k)
-            .with_min_len(MATCH_CHUNK)
-            .enumerate()
-            .for_each_init(
-                || (vec![(0.0, 0.0); k], vec![0usize; k]),
-                |(src, out), (i, pi)| {
-                    if ps.count(i) != k {
-                        return;
-                    }
-                    for (j, s) in src.iter_mut().enumerate() {
-                        let q = ps.source(i, j);
-                        *s = (q.x, q.y);
-                    }
-                    match_sources(src, &target, out);
-                    for (p, &o) in pi.iter_mut().zip(out.iter()) {
-                        *p = o as u8;
-                    }
-                },
-            );
+        for i in (0..ps.len()).filter(|&i| ps.count(i) == k) {
+            for (j, s) in src.iter_mut().enumerate() {
+                let q = ps.source(i, j);
+                *s = (q.x, q.y);
+            }
+            match_sources(&src, &target, &mut out);
+            for (slot, &o) in out.iter().enumerate() {
+                cache.perm[i * k + slot] = o as u8;
+            }
+        }
         cache.key = Some(key);
     }
     let target: Vec<(Real, Real)> = {
