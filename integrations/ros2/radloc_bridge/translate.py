@@ -144,6 +144,7 @@ def estimate_json(reply):
         "estimated_sources",
         "visited_cells",
         "free_cells",
+        "detection_limit",
         "warning",
     )
     return json.dumps({k: reply[k] for k in keys if k in reply}, separators=(",", ":"))

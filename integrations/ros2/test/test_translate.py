@@ -125,6 +125,18 @@ class Lines(unittest.TestCase):
         e = json.loads(estimate_json(r))
         self.assertEqual(e["expected_source_count"], 1.4)
         self.assertNotIn("command", e)
+        self.assertNotIn("detection_limit", e)
+        # With the detection stop, the server's replies carry the map's
+        # summary: it reaches the estimate topic as it came.
+        limit = {
+            "confidence": 0.95,
+            "target_cps_at_1m": 1000.0,
+            "max_cps_at_1m": None,
+            "p95_cps_at_1m": 2400.5,
+            "area_fraction_below_target": 0.42,
+        }
+        e = json.loads(estimate_json(dict(r, detection_limit=limit)))
+        self.assertEqual(e["detection_limit"], limit)
 
 
 class Pairing(unittest.TestCase):
