@@ -719,25 +719,29 @@ impl DetectionMap {
                 kept.push((l, k));
             }
         }
-        kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        // Order statistics by selection (a total order: the limit, then the
+        // point), the same values a sort would give, in linear time.
+        let order = |a: &(Real, usize), b: &(Real, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
         let finite = |v: Real| v.is_finite().then_some(v);
-        let quantile = |q: Real| -> Option<Real> {
+        let mut quantile = |q: Real| -> Option<Real> {
             if kept.is_empty() {
                 return None;
             }
             let idx = ((q * kept.len() as Real).ceil() as usize).clamp(1, kept.len()) - 1;
-            finite(kept[idx].0)
+            finite(kept.select_nth_unstable_by(idx, order).1.0)
         };
+        let (p95, median) = (quantile(0.95), quantile(0.5));
         let below = kept.iter().filter(|(l, _)| *l <= target).count();
-        let last = kept.last();
+        let last = kept.iter().copied().max_by(order);
+        let last = last.as_ref();
         DetectionSummary {
             confidence: self.cfg.confidence,
             grid_m: self.step,
             target_cps_at_1m: target,
             max_cps_at_1m: last.and_then(|l| finite(l.0)),
             max_at: last.map(|l| [self.centres[l.1].x, self.centres[l.1].y]),
-            p95_cps_at_1m: quantile(0.95),
-            median_cps_at_1m: quantile(0.5),
+            p95_cps_at_1m: p95,
+            median_cps_at_1m: median,
             area_fraction_below_target: if kept.is_empty() {
                 1.0
             } else {
@@ -824,6 +828,61 @@ mod tests {
         let mut empty = DetectionMap::new(DetectionConfig::from_scenario(&s));
         assert!(!empty.correct(&design, &[], &[]));
         assert!(empty.limits().iter().all(|l| l.is_infinite()));
+    }
+
+    #[test]
+    fn summary_order_statistics_are_those_of_the_sorted_limits() {
+        let mut map = DetectionMap::new(config(20.0));
+        let n = map.info.len();
+        // Information with repeats and unseen points (infinite limits).
+        let mut x: u64 = 12345;
+        for k in 0..n {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let r = (x >> 33) % 50;
+            map.info[k] = if r < 5 { 0.0 } else { (r as Real) * 1e-6 };
+        }
+        map.readings = 100;
+        let found = [Point::new(5.0, 5.0)];
+        let s = map.summary(1000.0, &found);
+        let limits = map.limits();
+        let mut kept: Vec<(Real, usize)> = (0..n)
+            .filter(|&k| !map.masked(k, &found))
+            .map(|k| (limits[k], k))
+            .collect();
+        kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let at = |q: Real| {
+            let i = ((q * kept.len() as Real).ceil() as usize).clamp(1, kept.len()) - 1;
+            kept[i].0
+        };
+        assert!(at(0.95).is_infinite() && s.p95_cps_at_1m.is_none());
+        assert_eq!(s.median_cps_at_1m, Some(at(0.5)));
+        let last = kept.last().unwrap();
+        assert_eq!(
+            s.max_at,
+            Some([map.centres[last.1].x, map.centres[last.1].y])
+        );
+        assert!(s.max_cps_at_1m.is_none());
+        // With every point seen the maximum is finite and the same.
+        for v in map.info.iter_mut() {
+            *v = v.max(1e-7);
+        }
+        let s = map.summary(1000.0, &found);
+        let limits = map.limits();
+        let mut kept: Vec<(Real, usize)> = (0..n)
+            .filter(|&k| !map.masked(k, &found))
+            .map(|k| (limits[k], k))
+            .collect();
+        kept.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let i95 = ((0.95 * kept.len() as Real).ceil() as usize).clamp(1, kept.len()) - 1;
+        assert_eq!(s.p95_cps_at_1m, Some(kept[i95].0));
+        assert_eq!(s.max_cps_at_1m, Some(kept.last().unwrap().0));
+        let last = kept.last().unwrap();
+        assert_eq!(
+            s.max_at,
+            Some([map.centres[last.1].x, map.centres[last.1].y])
+        );
     }
 
     #[test]
