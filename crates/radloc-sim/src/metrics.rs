@@ -114,6 +114,22 @@ pub struct RunMetrics {
     pub final_detection_p95: Option<Real>,
     #[serde(default)]
     pub final_detection_area: Option<Real>,
+    /// With the refinement: the end by the filter's own final estimate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter_end: Option<FilterEndMetrics>,
+}
+
+/// The end of a run by the filter's final estimate alone (the paper's
+/// method at the end of the same survey), beside the refined end.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct FilterEndMetrics {
+    /// Per true source: localized at the final iteration.
+    pub localized: Vec<bool>,
+    /// Per true source: the relative intensity error, when localized.
+    pub intensity_rel_errors: Vec<Option<Real>>,
+    /// Estimated − true mean background (cps).
+    pub background_error: Real,
+    pub false_positives: usize,
 }
 
 /// Folds per-iteration scores (iteration 1 first) into run metrics.
@@ -163,6 +179,7 @@ pub fn run_metrics(labels: &[String], scores: &[IterationScore]) -> RunMetrics {
         final_background_error: None,
         final_detection_p95: None,
         final_detection_area: None,
+        filter_end: None,
     }
 }
 

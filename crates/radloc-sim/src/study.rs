@@ -392,6 +392,65 @@ pub struct SeriesStats {
     pub detection_p95: Option<MeanSd>,
     #[serde(default)]
     pub detection_area_pct: Option<MeanSd>,
+    /// With the refinement: the end of the same runs by the filter's own
+    /// final estimate (the paper's method), when every run has it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter_end: Option<FilterEndStats>,
+}
+
+/// The end figures of a series by the filter's final estimate alone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FilterEndStats {
+    /// Per source: % of all runs localizing it at the end.
+    pub localized_at_end_pct: Vec<Real>,
+    /// Per source: % of all runs with the intensity within
+    /// [`INTENSITY_TOLERANCE`].
+    pub intensity_within_pct: Vec<Real>,
+    /// % of runs with the background within [`BACKGROUND_TOLERANCE`].
+    pub background_within_pct: Real,
+    /// Final false positives summed over the runs.
+    pub final_false_positives: usize,
+}
+
+/// [`FilterEndStats`] of `records`, when every one has a filter end.
+fn filter_end_stats(records: &[&RunRecord], sources: usize) -> Option<FilterEndStats> {
+    let ends: Vec<&crate::metrics::FilterEndMetrics> = records
+        .iter()
+        .map(|r| r.metrics.filter_end.as_ref())
+        .collect::<Option<_>>()?;
+    if ends.is_empty() {
+        return None;
+    }
+    let pct = |k: usize| 100.0 * k as Real / ends.len() as Real;
+    Some(FilterEndStats {
+        localized_at_end_pct: (0..sources)
+            .map(|j| {
+                pct(ends
+                    .iter()
+                    .filter(|e| e.localized.get(j) == Some(&true))
+                    .count())
+            })
+            .collect(),
+        intensity_within_pct: (0..sources)
+            .map(|j| {
+                pct(ends
+                    .iter()
+                    .filter(|e| {
+                        e.intensity_rel_errors
+                            .get(j)
+                            .copied()
+                            .flatten()
+                            .is_some_and(|x| x.abs() <= INTENSITY_TOLERANCE)
+                    })
+                    .count())
+            })
+            .collect(),
+        background_within_pct: pct(ends
+            .iter()
+            .filter(|e| e.background_error.abs() <= BACKGROUND_TOLERANCE)
+            .count()),
+        final_false_positives: ends.iter().map(|e| e.false_positives).sum(),
+    })
 }
 
 /// Aggregates the records of one series (in job order).
@@ -515,6 +574,7 @@ pub fn series_stats(series: Series, records: &[&RunRecord]) -> SeriesStats {
                 .filter_map(|r| r.metrics.final_detection_area.map(|a| 100.0 * a))
                 .collect::<Vec<_>>(),
         ),
+        filter_end: filter_end_stats(records, labels.len()),
     }
 }
 

@@ -4,7 +4,7 @@
 
 use crate::engine::{Engine, Outcome, StepApart};
 use crate::metrics::{
-    IterationScore, LOCALIZATION_RADIUS, RunMetrics, run_metrics, score_iteration,
+    FilterEndMetrics, IterationScore, LOCALIZATION_RADIUS, RunMetrics, run_metrics, score_iteration,
 };
 use crate::site::SimulatedSite;
 use radloc_core::math::{Point, Pose, Real};
@@ -177,6 +177,20 @@ pub struct EndScore {
     pub intensity_rel_errors: Vec<Option<Real>>,
     /// Estimated − true mean background (cps).
     pub background_error: Real,
+    /// With the refinement: the same figures by the filter's own final
+    /// estimate (what `filter.method = "paper"` ends the same survey with).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter: Option<Box<FilterEnd>>,
+}
+
+/// The end of a survey by the filter's final estimate alone, kept beside
+/// the refined end.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FilterEnd {
+    /// The final iteration's score by the filter's estimate.
+    pub score: IterationScore,
+    pub intensity_rel_errors: Vec<Option<Real>>,
+    pub background_error: Real,
 }
 
 /// The final estimate as points, intensities and a background.
@@ -233,12 +247,38 @@ pub fn end_of_survey(
     };
     let fin = FinalEstimate::of(last, refined.as_ref());
     let truth = truth_points(scenario, no_sources);
+    let mut filter = None;
     if refined.is_some() {
         if let Some(s) = scores.last_mut() {
+            let own = FinalEstimate::of(last, None);
+            let (intensity_rel_errors, background_error) = end_errors(scenario, &own, no_sources);
+            filter = Some(Box::new(FilterEnd {
+                score: s.clone(),
+                intensity_rel_errors,
+                background_error,
+            }));
             let pts: Vec<Point> = fin.valid.iter().map(|v| v.0).collect();
             *s = score_iteration(&pts, &truth, LOCALIZATION_RADIUS);
         }
     }
+    let (intensity_rel_errors, background_error) = end_errors(scenario, &fin, no_sources);
+    (
+        refined,
+        EndScore {
+            intensity_rel_errors,
+            background_error,
+            filter,
+        },
+    )
+}
+
+/// The intensities (relative errors, per true source localized) and the
+/// background (estimated − true mean) of `fin` against the truth.
+fn end_errors(
+    scenario: &Scenario,
+    fin: &FinalEstimate,
+    no_sources: bool,
+) -> (Vec<Option<Real>>, Real) {
     let intensity_rel_errors = if no_sources {
         Vec::new()
     } else {
@@ -259,13 +299,7 @@ pub fn end_of_survey(
     } else {
         scenario.background.rate
     };
-    (
-        refined,
-        EndScore {
-            intensity_rel_errors,
-            background_error: fin.background - true_bg,
-        },
-    )
+    (intensity_rel_errors, fin.background - true_bg)
 }
 
 /// The detection-limit map of `measurements` under the final estimate:
@@ -373,6 +407,12 @@ impl SurveyRun {
         let mut m = run_metrics(&self.truth_labels, &self.scores);
         m.final_intensity_rel_errors = self.end.intensity_rel_errors.clone();
         m.final_background_error = (!self.records.is_empty()).then_some(self.end.background_error);
+        m.filter_end = self.end.filter.as_ref().map(|f| FilterEndMetrics {
+            localized: f.score.errors.iter().map(Option::is_some).collect(),
+            intensity_rel_errors: f.intensity_rel_errors.clone(),
+            background_error: f.background_error,
+            false_positives: f.score.false_positives,
+        });
         if let Some(d) = &self.detection_limit {
             m.final_detection_p95 = d.p95_cps_at_1m;
             m.final_detection_area = Some(d.area_fraction_below_target);

@@ -65,6 +65,11 @@ fn ms(v: &Option<MeanSd>, digits: usize) -> String {
     }
 }
 
+/// `v[j]` as a percentage, or a dash.
+fn pct_at(v: &[radloc_core::math::Real], j: usize) -> String {
+    v.get(j).map_or("–".into(), |p| format!("{p:.1}"))
+}
+
 fn sci(v: &Option<MeanSd>) -> String {
     match v {
         Some(m) => {
@@ -249,6 +254,42 @@ pub fn render_table(stats: &[SeriesStats], with_paper: bool, title: &str) -> Str
         "",
         col(&|s| s.final_false_positives.to_string(), &|_| "–".into()),
     );
+    // With the refinement: the same surveys ended by the filter's own
+    // estimate (`filter.method = "paper"`), side by side.
+    if main.iter().any(|s| s.filter_end.is_some()) {
+        let fe = |f: &dyn Fn(&crate::study::FilterEndStats) -> String| {
+            col(&|s| s.filter_end.as_ref().map_or("–".into(), f), &|_| {
+                "–".into()
+            })
+        };
+        for j in 0..nsrc {
+            let label = format!("{} (filter alone)", main[0].sources[j].label);
+            row(
+                &mut out,
+                &label,
+                "Localized at the end (% of all runs)",
+                fe(&|f| pct_at(&f.localized_at_end_pct, j)),
+            );
+            row(
+                &mut out,
+                "",
+                "Intensity at the end within 15 % (% of all runs)",
+                fe(&|f| pct_at(&f.intensity_within_pct, j)),
+            );
+        }
+        row(
+            &mut out,
+            "Background at the end within ±40 cps, filter alone (% of runs)",
+            "",
+            fe(&|f| format!("{:.1}", f.background_within_pct)),
+        );
+        row(
+            &mut out,
+            "False positives at the end, filter alone (sum over runs)",
+            "",
+            fe(&|f| f.final_false_positives.to_string()),
+        );
+    }
     row(
         &mut out,
         "Iterations to localize all sources",

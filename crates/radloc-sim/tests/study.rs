@@ -95,3 +95,56 @@ fn threads_shards_and_resume_agree() {
     assert_eq!(a, stats_json(&resumed), "interrupted and resumed");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_filter_alone_rows_are_the_paper_methods_end_of_the_same_surveys() {
+    let spec = spec();
+    let jobs = spec.jobs();
+    let with = |method: &str| {
+        let s = Scenario::load(
+            None,
+            &[
+                "filter.particles=400".into(),
+                format!("filter.method=\"{method}\""),
+            ],
+        )
+        .unwrap();
+        study_stats(&execute(&s, &spec, &jobs, &factory, 2, &|_| {}).unwrap())
+    };
+    let refined = with("refined");
+    let paper = with("paper");
+    assert_eq!(refined.len(), paper.len());
+    let mut compared = 0;
+    for (r, p) in refined.iter().zip(&paper) {
+        assert_eq!(r.series, p.series);
+        assert!(
+            p.filter_end.is_none(),
+            "the paper's method has no second end"
+        );
+        let f = r
+            .filter_end
+            .as_ref()
+            .expect("the refined series keep the filter's end");
+        let by_source = |v: &dyn Fn(&radloc_sim::study::SourceStats) -> f64| {
+            p.sources.iter().map(v).collect::<Vec<_>>()
+        };
+        assert_eq!(
+            f.localized_at_end_pct,
+            by_source(&|s| s.localized_at_end_pct)
+        );
+        assert_eq!(
+            f.intensity_within_pct,
+            by_source(&|s| s.intensity_within_pct)
+        );
+        assert_eq!(f.background_within_pct, p.background_within_pct);
+        assert_eq!(f.final_false_positives, p.final_false_positives);
+        // The surveys themselves are the same.
+        assert_eq!(r.total_iterations, p.total_iterations);
+        compared += 1;
+    }
+    assert!(compared >= 4);
+    let table = radloc_sim::table::render_table(&refined, true, "t");
+    assert!(table.contains("S3 (filter alone) | Localized at the end"));
+    assert!(table.contains("False positives at the end, filter alone"));
+    assert!(!radloc_sim::table::render_table(&paper, true, "t").contains("filter alone"));
+}
