@@ -1,6 +1,7 @@
 //! Hot paths of the particle filter at N = 10^4 with the prior's source
 //! counts: one correction (all weights, normalisation, N_eff) and one
-//! resampling plus regularisation (jitter, dissolve, birth/death).
+//! resampling plus regularisation (jitter, dissolve, birth/death), and
+//! that resampling checked against a 300-reading history.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use radloc_core::math::Point;
@@ -46,6 +47,38 @@ fn bench(c: &mut Criterion) {
     });
     c.bench_function("estimate N=1e4 (prior counts)", |b| {
         b.iter(|| black_box(base.peek_estimate()))
+    });
+    // The same resampling with its moves checked against a history of 300
+    // readings (`filter.history_moves = 1`): one whole-history likelihood
+    // of every proposed particle, in chunks on rayon.
+    let s = Scenario::load(
+        None,
+        &[
+            "filter.history_moves=1".into(),
+            "filter.resample_threshold=0".into(),
+        ],
+    )
+    .expect("valid settings");
+    let mut checked = ParticleFilter::new(
+        FilterConfig::from_scenario(&s),
+        stream_rng(1, 0, Stream::Filter),
+    );
+    for k in 0..300 {
+        let z = Measurement {
+            t: k as f64,
+            x: 1.0 + (k % 30) as f64 * 0.6,
+            y: 1.0 + (k / 30) as f64,
+            heading: None,
+            cps: 900.0,
+        };
+        checked.step(&z).expect("finite reading");
+    }
+    c.bench_function("checked resample N=1e4, 300 readings (prior counts)", |b| {
+        b.iter_batched_ref(
+            || checked.clone(),
+            |pf| black_box(pf.resample_now(Point::new(z.x, z.y), z.cps)),
+            criterion::BatchSize::LargeInput,
+        )
     });
 }
 

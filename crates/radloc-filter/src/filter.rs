@@ -19,6 +19,9 @@ use rand_distr::{Distribution, Gamma};
 use std::sync::Arc;
 use thiserror::Error;
 
+/// Particles per parallel task of the history's likelihood.
+const HISTORY_CHUNK: usize = 2048;
+
 /// What the filter needs to know besides its own parameters.
 #[derive(Debug, Clone)]
 pub struct FilterConfig {
@@ -87,6 +90,11 @@ pub struct ParticleFilter {
     reference_match: ReferenceMatch,
     /// Buffers reused by resampling.
     spare: Option<Box<(ParticleSet, ParticleSet)>>,
+    /// With checked moves (`filter.history_moves`): every measurement so
+    /// far (position, reading) and, per particle in the order of `ps`, the
+    /// sum of its log kernel over them.
+    history: Vec<(Point, Real)>,
+    history_ll: Vec<Real>,
 }
 
 /// The prior probability of r sources (algorithm.md §3.2 Decision):
@@ -174,7 +182,71 @@ impl ParticleFilter {
             epoch: 0,
             reference_match: ReferenceMatch::default(),
             spare: Some(Box::new((spare(), spare()))),
+            history: Vec::new(),
+            history_ll: Vec::new(),
         }
+    }
+
+    /// Whether moves are checked against the measurement history.
+    fn checks_moves(&self) -> bool {
+        self.cfg.params.checked_sweeps() > 0
+    }
+
+    /// The kernel's constants: (κ/Δt, c0, 1/(2κ/Δt)).
+    fn kernel_constants(&self) -> (Real, Real) {
+        let c = &self.cfg;
+        let kappa_dt = c.params.kappa / c.sample_period;
+        (-0.5 * (LN_2PI + kappa_dt.ln()), 0.5 / kappa_dt)
+    }
+
+    /// Σ over the measurement history of the log kernel of every particle
+    /// of `ps`, into `out` (length N). Particles are summed in chunks of
+    /// [`HISTORY_CHUNK`] on rayon; each particle's sum runs over the
+    /// history in order, so the result does not depend on the threads.
+    fn history_log_kernel(&self, ps: &ParticleSet, out: &mut [Real]) {
+        use rayon::prelude::*;
+        let c = &self.cfg;
+        let (c0, inv2k) = self.kernel_constants();
+        let slots = ps.max_count();
+        out.par_chunks_mut(HISTORY_CHUNK)
+            .enumerate()
+            .for_each(|(k, acc)| {
+                acc.fill(0.0);
+                let mut rates = vec![0.0; acc.len()];
+                for &(p, nu) in &self.history {
+                    ps.true_rates_range_at(p, c.height, slots, k * HISTORY_CHUNK, &mut rates);
+                    crate::simd::add_log_kernel(&rates, acc, nu, c.dead_time, c0, inv2k);
+                }
+            });
+    }
+
+    /// The Metropolis-Hastings check of proposed particles `ps` against
+    /// their `parent`s (same order; both sorted by count is fastest): each
+    /// is kept with probability min(1, L(proposed)/L(parent)) under the
+    /// whole history's kernel, else it becomes its parent again.
+    /// `ll` holds the parents' history sums on entry, the kept particles'
+    /// on return. Returns the number rejected.
+    fn check_against_history(
+        &mut self,
+        ps: &mut ParticleSet,
+        parent: &ParticleSet,
+        ll: &mut [Real],
+    ) -> usize {
+        let n = ps.len();
+        let mut proposed = vec![0.0; n];
+        self.history_log_kernel(ps, &mut proposed);
+        let mut rejected = 0;
+        for i in 0..n {
+            let a = proposed[i] - ll[i];
+            let keep = a >= 0.0 || self.rng.random::<Real>().ln() < a;
+            if keep {
+                ll[i] = proposed[i];
+            } else {
+                ps.copy_particle_from(i, parent, i);
+                rejected += 1;
+            }
+        }
+        rejected
     }
 
     pub fn config(&self) -> &FilterConfig {
@@ -228,11 +300,8 @@ impl ParticleFilter {
         let c = &self.cfg;
         self.ps
             .true_rates_at(p, c.height, self.ps.max_count(), rates);
-        let kappa_dt = c.params.kappa / c.sample_period;
-        let c0 = -0.5 * (LN_2PI + kappa_dt.ln());
-        let inv2k = 0.5 / kappa_dt;
-        let tau = c.dead_time;
-        crate::simd::add_log_kernel(rates, acc, nu, tau, c0, inv2k);
+        let (c0, inv2k) = self.kernel_constants();
+        crate::simd::add_log_kernel(rates, acc, nu, c.dead_time, c0, inv2k);
     }
 
     /// Normalises log weights in place, writes linear weights, returns
@@ -270,7 +339,27 @@ impl ParticleFilter {
         let n = self.ps.len();
         let mut rates = std::mem::take(&mut self.scratch);
         let mut log_w = std::mem::take(&mut self.log_w);
-        self.add_log_kernel(p, z.cps, &mut rates, &mut log_w);
+        if self.checks_moves() {
+            if self.history_ll.len() != n {
+                self.history_ll = vec![0.0; n];
+            }
+            let c = &self.cfg;
+            self.ps
+                .true_rates_at(p, c.height, self.ps.max_count(), &mut rates);
+            let (c0, inv2k) = self.kernel_constants();
+            crate::simd::add_log_kernel_twice(
+                &rates,
+                &mut log_w,
+                &mut self.history_ll,
+                z.cps,
+                c.dead_time,
+                c0,
+                inv2k,
+            );
+            self.history.push((p, z.cps));
+        } else {
+            self.add_log_kernel(p, z.cps, &mut rates, &mut log_w);
+        }
         let (lse, n_eff) = Self::normalise(&mut log_w, &mut self.w);
         self.log_w = log_w;
         self.scratch = rates;
@@ -322,6 +411,13 @@ impl ParticleFilter {
             .take()
             .unwrap_or_else(|| Box::new((ParticleSet::zeros(0, 1), ParticleSet::zeros(0, 1))));
         self.ps.gather_into(&idx, &mut ps);
+        let checked = self.checks_moves();
+        let (mut ll, parent) = if checked {
+            let ll: Vec<Real> = idx.iter().map(|&i| self.history_ll[i]).collect();
+            (ll, Some(ps.clone()))
+        } else {
+            (Vec::new(), None)
+        };
         let c = &self.cfg;
         let dissolved = jitter(&mut ps, &ref_w, &c.params, &c.region, &mut self.rng);
         let (births, deaths) = birth_death(
@@ -334,7 +430,30 @@ impl ParticleFilter {
             c.dead_time,
             &mut self.rng,
         );
-        ps.sort_by_count_into(&mut spare);
+        let mut rejected = 0;
+        if let Some(mut parent) = parent {
+            let mut ref_w = ref_w;
+            for sweep in 0..self.cfg.params.checked_sweeps() {
+                if sweep > 0 {
+                    // A further sweep: the jitter alone, from the kept set.
+                    parent.clone_from(&ps);
+                    let c = &self.cfg;
+                    jitter(&mut ps, &ref_w, &c.params, &c.region, &mut self.rng);
+                }
+                // Sorted by count, the history's rate loops skip empty slots.
+                let order = ps.count_order();
+                ps.sort_by_count_with(&order, &mut spare);
+                parent = parent.gather(&order);
+                ll = order.iter().map(|&k| ll[k]).collect();
+                ref_w = order.iter().map(|&k| ref_w[k]).collect();
+                rejected += self.check_against_history(&mut ps, &parent, &mut ll);
+            }
+        }
+        let order = ps.count_order();
+        ps.sort_by_count_with(&order, &mut spare);
+        if checked {
+            self.history_ll = order.iter().map(|&k| ll[k]).collect();
+        }
         // ps now holds the sorted set; the old sets become the spare buffers.
         let old = std::mem::replace(&mut self.ps, Arc::new(ps));
         // A set still shared (an estimate of it in progress elsewhere) is
@@ -348,6 +467,7 @@ impl ParticleFilter {
             dissolved,
             births,
             deaths,
+            rejected,
         }
     }
 
@@ -473,6 +593,139 @@ mod tests {
             .map(|r| (r * r) as Real * prior_count_probability(r, 10))
             .sum();
         assert!((e - 4.0).abs() < 1e-12 && (e2 - 22.0).abs() < 1e-12);
+    }
+
+    /// A filter of `n` copies of one particle (background 500, one source
+    /// of 10 000 cps at 1 m at (10, 10)), with `sets` on the reference site.
+    fn one_source_filter(n: usize, sets: &[&str]) -> ParticleFilter {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let s = Scenario::load(None, &sets).unwrap();
+        let cfg = FilterConfig::from_scenario(&s);
+        let mut ps = ParticleSet::zeros(n, cfg.params.max_sources);
+        let src = Source {
+            x: 10.0,
+            y: 10.0,
+            intensity: 10_000.0,
+        };
+        for i in 0..n {
+            ps.set_particle(i, 500.0, &[src]);
+        }
+        ParticleFilter::from_particles(cfg, ps, stream_rng(3, 0, Stream::Filter))
+    }
+
+    /// Noiseless readings along a line past (10, 10): the source's
+    /// expected detected rate.
+    fn readings_past_the_source(f: &ParticleFilter, k: usize) -> Vec<Measurement> {
+        let c = f.config();
+        let src = Source {
+            x: 10.0,
+            y: 10.0,
+            intensity: 10_000.0,
+        };
+        (0..k)
+            .map(|t| {
+                let p = Point::new(4.0 + 0.5 * t as Real, 9.0);
+                let l = radloc_core::physics::expected_rate(p, 500.0, &[src], c.height);
+                Measurement {
+                    t: t as Real,
+                    x: p.x,
+                    y: p.y,
+                    heading: None,
+                    cps: l * (-c.dead_time * l).exp(),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_history_sums_are_the_steps_kernels() {
+        // No resampling (N_thr = 0): each particle's history sum is the
+        // sum of the kernels its weight took, so log-weight differences
+        // equal history-sum differences, and a fresh evaluation over the
+        // history (in chunks, in parallel) gives the same sums.
+        let mut f = one_source_filter(
+            5000,
+            &["filter.history_moves=1", "filter.resample_threshold=0"],
+        );
+        // Make the particles differ: move the source of particle i.
+        let mut ps = (*f.ps).clone();
+        for i in 0..ps.len() {
+            let s = ps.source(i, 0);
+            let moved = Source {
+                x: s.x + 0.001 * i as Real,
+                ..s
+            };
+            ps.set_source(i, 0, moved);
+        }
+        f.ps = Arc::new(ps);
+        let zs = readings_past_the_source(&f, 30);
+        for z in &zs {
+            f.step(z).unwrap();
+        }
+        assert_eq!(f.history.len(), 30);
+        let mut fresh = vec![0.0; f.ps.len()];
+        f.history_log_kernel(&f.ps, &mut fresh);
+        for i in 0..f.ps.len() {
+            assert!(
+                (fresh[i] - f.history_ll[i]).abs() < 1e-9 * fresh[i].abs(),
+                "{i}: {} vs {}",
+                fresh[i],
+                f.history_ll[i]
+            );
+            let dw = f.log_w[i] - f.log_w[0];
+            let dl = f.history_ll[i] - f.history_ll[0];
+            assert!((dw - dl).abs() < 1e-6, "{i}: {dw} vs {dl}");
+        }
+        // By hand for particle 0 and the first reading alone: the kernel is
+        // c0 − ½ ln λ' − (ν − λ')²/(2κλ'/Δt) with ν = λ', so c0 − ½ ln ν.
+        let mut g = one_source_filter(10, &["filter.history_moves=1"]);
+        g.step(&zs[0]).unwrap();
+        let c0 = -0.5 * (LN_2PI + (225.0 as Real).ln());
+        let expect = c0 - 0.5 * zs[0].cps.ln();
+        assert!(
+            (g.history_ll[0] - expect).abs() < 1e-9,
+            "{}",
+            g.history_ll[0]
+        );
+    }
+
+    #[test]
+    fn the_history_keeps_a_source_its_measurements_support() {
+        // Every particle proposes the death of its one source (p_D = 0.9
+        // of them, no births). Unchecked, 90 % of the particles lose it;
+        // checked against 40 readings that need it, none does.
+        let sets = ["filter.death_probability=0.9", "filter.birth_probability=0"];
+        let mut unchecked = one_source_filter(2000, &sets);
+        let with: Vec<&str> = sets
+            .iter()
+            .copied()
+            .chain(["filter.history_moves=1"])
+            .collect();
+        let mut checked = one_source_filter(2000, &with);
+        let zs = readings_past_the_source(&checked, 40);
+        for z in &zs {
+            unchecked.correct_only(z);
+            checked.step(z).unwrap();
+        }
+        let at = zs[39].position();
+        let u = unchecked.resample_now(at, zs[39].cps);
+        let c = checked.resample_now(at, zs[39].cps);
+        let lost = |f: &ParticleFilter| f.particles().counts().iter().filter(|&&r| r == 0).count();
+        assert!(u.deaths > 1700 && lost(&unchecked) == u.deaths, "{u:?}");
+        assert!(c.deaths > 1700, "{c:?}");
+        assert_eq!(c.rejected, c.deaths, "{c:?}");
+        assert_eq!(lost(&checked), 0);
+        // Kept or moved (the jitter of identical particles is nil), every
+        // particle's history sum is the one of the common parent, up to
+        // rounding (a fresh sum against the running one).
+        let ll0 = checked.history_ll[0];
+        assert!(ll0.is_finite() && ll0 < 0.0);
+        assert!(
+            checked
+                .history_ll
+                .iter()
+                .all(|&l| (l - ll0).abs() < 1e-9 * ll0.abs())
+        );
     }
 
     #[test]

@@ -54,6 +54,13 @@ impl ParticleSet {
     /// [`Self::sort_by_count`] with a spare set whose buffers are reused
     /// (it receives the old order).
     pub fn sort_by_count_into(&mut self, spare: &mut Self) {
+        let order = self.count_order();
+        self.sort_by_count_with(&order, spare);
+    }
+
+    /// The order [`Self::sort_by_count`] puts the particles in: `order[k]`
+    /// is the particle that goes to position k.
+    pub fn count_order(&self) -> Vec<usize> {
         let n = self.n;
         let mut buckets = vec![0usize; self.r_max + 2];
         for &r in &self.r {
@@ -68,10 +75,12 @@ impl ParticleSet {
             order[buckets[b]] = i;
             buckets[b] += 1;
         }
-        self.sort_by_count_with(&order, spare);
+        order
     }
 
-    fn sort_by_count_with(&mut self, order: &[usize], spare: &mut Self) {
+    /// Puts the particles in the order [`Self::count_order`] gave (the
+    /// spare set receives the old order).
+    pub fn sort_by_count_with(&mut self, order: &[usize], spare: &mut Self) {
         self.gather_into(order, spare);
         let mut active = vec![0usize; self.r_max];
         for (j, a) in active.iter_mut().enumerate() {
@@ -168,6 +177,20 @@ impl ParticleSet {
         }
     }
 
+    /// Makes particle `i` a copy of particle `k` of `other` (same r_max).
+    pub(crate) fn copy_particle_from(&mut self, i: usize, other: &Self, k: usize) {
+        debug_assert_eq!(self.r_max, other.r_max);
+        self.active = None;
+        self.r[i] = other.r[k];
+        self.bg[i] = other.bg[k];
+        for j in 0..self.r_max {
+            let (a, b) = (self.idx(i, j), other.idx(k, j));
+            self.sx[a] = other.sx[b];
+            self.sy[a] = other.sy[b];
+            self.sl[a] = other.sl[b];
+        }
+    }
+
     #[inline]
     pub(crate) fn set_source(&mut self, i: usize, j: usize, s: Source) {
         let k = self.idx(i, j);
@@ -227,6 +250,36 @@ impl ParticleSet {
             let ys = &self.sy[j * n..j * n + m];
             let ls = &self.sl[j * n..j * n + m];
             for (((o, &x), &y), &l) in out[..m].iter_mut().zip(xs).zip(ys).zip(ls) {
+                let dx = x - p.x;
+                let dy = y - p.y;
+                *o += l / (dx * dx + dy * dy + d2);
+            }
+        }
+    }
+
+    /// [`Self::true_rates_at`] for the particles `start..start + out.len()`.
+    pub fn true_rates_range_at(
+        &self,
+        p: Point,
+        height: Real,
+        slots: usize,
+        start: usize,
+        out: &mut [Real],
+    ) {
+        let n = self.n;
+        let end = start + out.len();
+        assert!(end <= n);
+        out.copy_from_slice(&self.bg[start..end]);
+        let d2 = height * height;
+        for j in 0..slots {
+            let m = self.slot_len(j).clamp(start, end);
+            let range = j * n + start..j * n + m;
+            let (xs, ys, ls) = (
+                &self.sx[range.clone()],
+                &self.sy[range.clone()],
+                &self.sl[range],
+            );
+            for (((o, &x), &y), &l) in out[..m - start].iter_mut().zip(xs).zip(ys).zip(ls) {
                 let dx = x - p.x;
                 let dy = y - p.y;
                 *o += l / (dx * dx + dy * dy + d2);

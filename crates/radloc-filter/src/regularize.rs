@@ -28,6 +28,9 @@ pub struct MoveCounts {
     pub dissolved: usize,
     pub births: usize,
     pub deaths: usize,
+    /// Particles whose moves the measurement history rejected
+    /// (`filter.history_moves`).
+    pub rejected: usize,
 }
 
 fn normal(rng: &mut RadRng) -> Real {

@@ -69,6 +69,63 @@ pub fn add_log_kernel(
     }
 }
 
+/// [`add_log_kernel`] into two accumulators at once: the same term added
+/// to `acc` and to `acc2` (the weights and the whole-history sums).
+pub fn add_log_kernel_twice(
+    rates: &[Real],
+    acc: &mut [Real],
+    acc2: &mut [Real],
+    nu: Real,
+    tau: Real,
+    c0: Real,
+    inv2k: Real,
+) {
+    assert_eq!(acc.len(), acc2.len());
+    let term = |l: Real| {
+        let ld = (l * (-tau * l).exp()).max(RATE_FLOOR);
+        let d = nu - ld;
+        c0 - 0.5 * ld.ln() - d * d * inv2k / ld
+    };
+    if !WIDE {
+        for ((a, b), &l) in acc.iter_mut().zip(acc2.iter_mut()).zip(rates) {
+            let v = term(l);
+            *a += v;
+            *b += v;
+        }
+        return;
+    }
+    use wide::f64x4;
+    let (ntau, floor, nu4, c04, half, k4) = (
+        f64x4::splat(-tau),
+        f64x4::splat(RATE_FLOOR),
+        f64x4::splat(nu),
+        f64x4::splat(c0),
+        f64x4::splat(0.5),
+        f64x4::splat(inv2k),
+    );
+    let mut ac = acc.chunks_exact_mut(4);
+    let mut bc = acc2.chunks_exact_mut(4);
+    let mut rc = rates.chunks_exact(4);
+    for ((a, b), r) in (&mut ac).zip(&mut bc).zip(&mut rc) {
+        let l = load(r);
+        let ld = (l * (l * ntau).exp()).max(floor);
+        let d = nu4 - ld;
+        let v = c04 - half * ld.ln() - d * d * k4 / ld;
+        a.copy_from_slice(&(load(a) + v).to_array());
+        b.copy_from_slice(&(load(b) + v).to_array());
+    }
+    for ((a, b), &l) in ac
+        .into_remainder()
+        .iter_mut()
+        .zip(bc.into_remainder().iter_mut())
+        .zip(rc.remainder())
+    {
+        let v = term(l);
+        *a += v;
+        *b += v;
+    }
+}
+
 /// `w[i] = e^(log_w[i] − m)`; returns Σ w.
 pub fn exp_shifted(log_w: &[Real], w: &mut [Real], m: Real) -> Real {
     if !WIDE {

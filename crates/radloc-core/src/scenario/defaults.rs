@@ -167,6 +167,10 @@ pub const KEYS: &[TableDoc] = &[
                 "refine_min_gain",
                 "Least gain (nats) of a source the refinement keeps (with the information criterion's 3/2 ln n).",
             ),
+            (
+                "history_moves",
+                "Sweeps of moves checked against every measurement so far at each resampling (0: the paper's unchecked regularisation; ignored with method = \"paper\").",
+            ),
         ],
     },
     TableDoc {

@@ -215,6 +215,20 @@ pub struct FilterParams {
     pub background_length: Real,
     /// Least gain (nats) of a source the refinement keeps.
     pub refine_min_gain: Real,
+    /// Sweeps of moves checked against the whole measurement history at
+    /// each resampling (0: the paper's regularisation, unchecked).
+    pub history_moves: usize,
+}
+
+impl FilterParams {
+    /// The checked sweeps the filter runs: `history_moves` under the
+    /// refined method, none under the paper's.
+    pub fn checked_sweeps(&self) -> usize {
+        match self.method {
+            FilterMethod::Paper => 0,
+            FilterMethod::Refined => self.history_moves,
+        }
+    }
 }
 
 /// Entropy rescaling of the local planner (algorithm.md §5.4).
@@ -988,6 +1002,17 @@ impl Scenario {
             )?,
             background_length: positive("filter.background_length", f.background_length)?,
             refine_min_gain: non_negative("filter.refine_min_gain", f.refine_min_gain)?,
+            history_moves: if f.history_moves <= 16 {
+                f.history_moves
+            } else {
+                return Err(invalid(
+                    "filter.history_moves",
+                    format!(
+                        "filter.history_moves must be within 0..16, got {}",
+                        f.history_moves
+                    ),
+                ));
+            },
         };
 
         let p = &raw.planner;

@@ -227,6 +227,10 @@ pub struct RawFilter {
     pub background_length: f64,
     /// Least gain (nats) of a source the refinement keeps.
     pub refine_min_gain: f64,
+    /// Sweeps of moves checked against every measurement so far at each
+    /// resampling (0: the paper's unchecked regularisation). Used only
+    /// with method = "refined".
+    pub history_moves: usize,
 }
 
 impl Default for RawFilter {
@@ -250,6 +254,7 @@ impl Default for RawFilter {
             background_variation: 65.0,
             background_length: 3.0,
             refine_min_gain: 12.0,
+            history_moves: 0,
         }
     }
 }
