@@ -6,7 +6,7 @@
 use crate::align::ReferenceMatch;
 use crate::estimate::{Estimate, estimate, estimate_with};
 use crate::particles::ParticleSet;
-use crate::regularize::{MoveCounts, birth_death, jitter};
+use crate::regularize::{MoveCounts, birth_death, jitter, jitter_scaled, random_walk_scale};
 use crate::resample::low_variance;
 use radloc_core::Region;
 use radloc_core::math::{Point, Real};
@@ -192,11 +192,17 @@ impl ParticleFilter {
         self.cfg.params.checked_sweeps() > 0
     }
 
-    /// The kernel's constants: (κ/Δt, c0, 1/(2κ/Δt)).
-    fn kernel_constants(&self) -> (Real, Real) {
+    /// The kernel of reading `nu` (`filter.kernel`).
+    fn kernel_for(&self, nu: Real) -> crate::simd::KernelTerm {
         let c = &self.cfg;
         let kappa_dt = c.params.kappa / c.sample_period;
-        (-0.5 * (LN_2PI + kappa_dt.ln()), 0.5 / kappa_dt)
+        crate::simd::KernelTerm::new(
+            nu,
+            c.dead_time,
+            -0.5 * (LN_2PI + kappa_dt.ln()),
+            0.5 / kappa_dt,
+            c.params.kernel_form() == radloc_core::scenario::KernelForm::Reading,
+        )
     }
 
     /// Σ over the measurement history of the log kernel of every particle
@@ -206,7 +212,6 @@ impl ParticleFilter {
     fn history_log_kernel(&self, ps: &ParticleSet, out: &mut [Real]) {
         use rayon::prelude::*;
         let c = &self.cfg;
-        let (c0, inv2k) = self.kernel_constants();
         let slots = ps.max_count();
         out.par_chunks_mut(HISTORY_CHUNK)
             .enumerate()
@@ -215,7 +220,7 @@ impl ParticleFilter {
                 let mut rates = vec![0.0; acc.len()];
                 for &(p, nu) in &self.history {
                     ps.true_rates_range_at(p, c.height, slots, k * HISTORY_CHUNK, &mut rates);
-                    crate::simd::add_log_kernel(&rates, acc, nu, c.dead_time, c0, inv2k);
+                    crate::simd::add_log_kernel(&rates, acc, &self.kernel_for(nu));
                 }
             });
     }
@@ -300,8 +305,7 @@ impl ParticleFilter {
         let c = &self.cfg;
         self.ps
             .true_rates_at(p, c.height, self.ps.max_count(), rates);
-        let (c0, inv2k) = self.kernel_constants();
-        crate::simd::add_log_kernel(rates, acc, nu, c.dead_time, c0, inv2k);
+        crate::simd::add_log_kernel(rates, acc, &self.kernel_for(nu));
     }
 
     /// Normalises log weights in place, writes linear weights, returns
@@ -346,16 +350,8 @@ impl ParticleFilter {
             let c = &self.cfg;
             self.ps
                 .true_rates_at(p, c.height, self.ps.max_count(), &mut rates);
-            let (c0, inv2k) = self.kernel_constants();
-            crate::simd::add_log_kernel_twice(
-                &rates,
-                &mut log_w,
-                &mut self.history_ll,
-                z.cps,
-                c.dead_time,
-                c0,
-                inv2k,
-            );
+            let t = self.kernel_for(z.cps);
+            crate::simd::add_log_kernel_twice(&rates, &mut log_w, &mut self.history_ll, &t);
             self.history.push((p, z.cps));
         } else {
             self.add_log_kernel(p, z.cps, &mut rates, &mut log_w);
@@ -435,10 +431,18 @@ impl ParticleFilter {
             let mut ref_w = ref_w;
             for sweep in 0..self.cfg.params.checked_sweeps() {
                 if sweep > 0 {
-                    // A further sweep: the jitter alone, from the kept set.
+                    // A further sweep: a random walk of every particle,
+                    // scaled to its count subset's spread, from the kept set.
                     parent.clone_from(&ps);
                     let c = &self.cfg;
-                    jitter(&mut ps, &ref_w, &c.params, &c.region, &mut self.rng);
+                    jitter_scaled(
+                        &mut ps,
+                        &ref_w,
+                        &c.params,
+                        &c.region,
+                        &mut self.rng,
+                        |d, _| random_walk_scale(d),
+                    );
                 }
                 // Sorted by count, the history's rate loops skip empty slots.
                 let order = ps.count_order();

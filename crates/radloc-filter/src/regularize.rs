@@ -64,6 +64,29 @@ pub fn jitter(
     region: &Region,
     rng: &mut RadRng,
 ) -> usize {
+    let xi = params.xi;
+    jitter_scaled(ps, reference_weight, params, region, rng, |d, nk| {
+        musso_bandwidth(d, nk) / xi
+    })
+}
+
+/// The random-walk scale 2.38/√d of a Metropolis move of a d-dimensional
+/// state, relative to the posterior's spread (Gelman, Roberts & Gilks,
+/// "Efficient Metropolis jumping rules", Bayesian Statistics 5, 1996).
+pub fn random_walk_scale(d: usize) -> Real {
+    2.38 / (d as Real).sqrt()
+}
+
+/// [`jitter`] with the bandwidth `scale(d, n_k)` (relative to the
+/// subset's spread, d = 1 + 3k) instead of the Musso one over ξ.
+pub fn jitter_scaled(
+    ps: &mut ParticleSet,
+    reference_weight: &[Real],
+    params: &FilterParams,
+    region: &Region,
+    rng: &mut RadRng,
+    scale: impl Fn(usize, usize) -> Real,
+) -> usize {
     let n = ps.len();
     let mut by_count: Vec<Vec<usize>> = vec![Vec::new(); ps.r_max() + 1];
     for i in 0..n {
@@ -76,7 +99,7 @@ pub fn jitter(
             continue;
         }
         let d = 1 + 3 * k;
-        let h = musso_bandwidth(d, nk) / params.xi;
+        let h = scale(d, nk);
         let reference = *members
             .iter()
             .max_by(|&&a, &&b| {
@@ -213,6 +236,13 @@ mod tests {
         // d = 1 (background only), n = 32: A = (4/3)^(1/5), n^(−1/5) = 1/2.
         let h1 = musso_bandwidth(1, 32);
         assert!((h1 - 0.5 * (4.0f64 / 3.0).powf(0.2)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn random_walk_scale_by_hand() {
+        // d = 4: 2.38 / 2 = 1.19; d = 1: 2.38.
+        assert!((random_walk_scale(4) - 1.19).abs() < 1e-12);
+        assert!((random_walk_scale(1) - 2.38).abs() < 1e-12);
     }
 
     #[test]

@@ -24,36 +24,75 @@ pub fn exp_or_zero(x: Real) -> Real {
     if x < -745.2 { 0.0 } else { x.exp() }
 }
 
-/// `acc[i] += c0 − ½ ln λ'_i − (ν − λ'_i)² · inv2k / λ'_i` with
-/// λ'_i = max(λ_i e^(−τλ_i), floor): the log kernel of eq. 8 with the dead
-/// time of eq. 7, for true rates `rates`.
-pub fn add_log_kernel(
-    rates: &[Real],
-    acc: &mut [Real],
-    nu: Real,
-    tau: Real,
-    c0: Real,
-    inv2k: Real,
-) {
-    let scalar = |a: &mut Real, l: Real| {
-        let ld = (l * (-tau * l).exp()).max(RATE_FLOOR);
-        let d = nu - ld;
-        *a += c0 - 0.5 * ld.ln() - d * d * inv2k / ld;
-    };
+/// The log kernel of one reading ν for a particle's true rate λ, with the
+/// dead time of eq. 7 (λ' = max(λ e^(−τλ), floor)):
+/// - the paper's (eq. 8), variance κλ'/Δt:
+///   `c0 − ½ ln λ' − (ν − λ')² · inv2k / λ'`;
+/// - the reading's (`reading`), variance κ·max(ν, 1)/Δt, the same for
+///   every particle: `c − (ν − λ')² · k` with c = c0 − ½ ln max(ν, 1),
+///   k = inv2k / max(ν, 1).
+#[derive(Debug, Clone, Copy)]
+pub struct KernelTerm {
+    pub nu: Real,
+    pub tau: Real,
+    pub c: Real,
+    pub k: Real,
+    pub reading: bool,
+}
+
+impl KernelTerm {
+    /// `c0` = −½ ln(2π κ/Δt) and `inv2k` = Δt/(2κ) of the kernel.
+    pub fn new(nu: Real, tau: Real, c0: Real, inv2k: Real, reading: bool) -> Self {
+        if reading {
+            let v = nu.max(1.0);
+            Self {
+                nu,
+                tau,
+                c: c0 - 0.5 * v.ln(),
+                k: inv2k / v,
+                reading,
+            }
+        } else {
+            Self {
+                nu,
+                tau,
+                c: c0,
+                k: inv2k,
+                reading,
+            }
+        }
+    }
+
+    /// The term for the true rate `l`.
+    #[inline(always)]
+    pub fn of(&self, l: Real) -> Real {
+        let ld = (l * (-self.tau * l).exp()).max(RATE_FLOOR);
+        let d = self.nu - ld;
+        if self.reading {
+            self.c - d * d * self.k
+        } else {
+            self.c - 0.5 * ld.ln() - d * d * self.k / ld
+        }
+    }
+}
+
+/// `acc[i] += term(rates[i])`: the log kernel ([`KernelTerm`]) of every
+/// particle, for true rates `rates`.
+pub fn add_log_kernel(rates: &[Real], acc: &mut [Real], t: &KernelTerm) {
     if !WIDE {
         for (a, &l) in acc.iter_mut().zip(rates) {
-            scalar(a, l);
+            *a += t.of(l);
         }
         return;
     }
     use wide::f64x4;
     let (ntau, floor, nu4, c04, half, k4) = (
-        f64x4::splat(-tau),
+        f64x4::splat(-t.tau),
         f64x4::splat(RATE_FLOOR),
-        f64x4::splat(nu),
-        f64x4::splat(c0),
+        f64x4::splat(t.nu),
+        f64x4::splat(t.c),
         f64x4::splat(0.5),
-        f64x4::splat(inv2k),
+        f64x4::splat(t.k),
     );
     let mut ac = acc.chunks_exact_mut(4);
     let mut rc = rates.chunks_exact(4);
@@ -61,34 +100,25 @@ pub fn add_log_kernel(
         let l = load(r);
         let ld = (l * (l * ntau).exp()).max(floor);
         let d = nu4 - ld;
-        let v = load(a) + c04 - half * ld.ln() - d * d * k4 / ld;
+        let v = if t.reading {
+            load(a) + c04 - d * d * k4
+        } else {
+            load(a) + c04 - half * ld.ln() - d * d * k4 / ld
+        };
         a.copy_from_slice(&v.to_array());
     }
     for (a, &l) in ac.into_remainder().iter_mut().zip(rc.remainder()) {
-        scalar(a, l);
+        *a += t.of(l);
     }
 }
 
 /// [`add_log_kernel`] into two accumulators at once: the same term added
 /// to `acc` and to `acc2` (the weights and the whole-history sums).
-pub fn add_log_kernel_twice(
-    rates: &[Real],
-    acc: &mut [Real],
-    acc2: &mut [Real],
-    nu: Real,
-    tau: Real,
-    c0: Real,
-    inv2k: Real,
-) {
+pub fn add_log_kernel_twice(rates: &[Real], acc: &mut [Real], acc2: &mut [Real], t: &KernelTerm) {
     assert_eq!(acc.len(), acc2.len());
-    let term = |l: Real| {
-        let ld = (l * (-tau * l).exp()).max(RATE_FLOOR);
-        let d = nu - ld;
-        c0 - 0.5 * ld.ln() - d * d * inv2k / ld
-    };
     if !WIDE {
         for ((a, b), &l) in acc.iter_mut().zip(acc2.iter_mut()).zip(rates) {
-            let v = term(l);
+            let v = t.of(l);
             *a += v;
             *b += v;
         }
@@ -96,12 +126,12 @@ pub fn add_log_kernel_twice(
     }
     use wide::f64x4;
     let (ntau, floor, nu4, c04, half, k4) = (
-        f64x4::splat(-tau),
+        f64x4::splat(-t.tau),
         f64x4::splat(RATE_FLOOR),
-        f64x4::splat(nu),
-        f64x4::splat(c0),
+        f64x4::splat(t.nu),
+        f64x4::splat(t.c),
         f64x4::splat(0.5),
-        f64x4::splat(inv2k),
+        f64x4::splat(t.k),
     );
     let mut ac = acc.chunks_exact_mut(4);
     let mut bc = acc2.chunks_exact_mut(4);
@@ -110,7 +140,11 @@ pub fn add_log_kernel_twice(
         let l = load(r);
         let ld = (l * (l * ntau).exp()).max(floor);
         let d = nu4 - ld;
-        let v = c04 - half * ld.ln() - d * d * k4 / ld;
+        let v = if t.reading {
+            c04 - d * d * k4
+        } else {
+            c04 - half * ld.ln() - d * d * k4 / ld
+        };
         a.copy_from_slice(&(load(a) + v).to_array());
         b.copy_from_slice(&(load(b) + v).to_array());
     }
@@ -120,7 +154,7 @@ pub fn add_log_kernel_twice(
         .zip(bc.into_remainder().iter_mut())
         .zip(rc.remainder())
     {
-        let v = term(l);
+        let v = t.of(l);
         *a += v;
         *b += v;
     }
@@ -217,14 +251,41 @@ mod tests {
         let mut acc = vec![0.0; rates.len()];
         let (kappa, dt, tau, nu) = (225.0, 1.0, 2e-5, 900.0);
         let c0 = -0.5 * (radloc_core::physics::LN_2PI + (kappa / dt as Real).ln());
-        add_log_kernel(&rates, &mut acc, nu, tau, c0, 0.5 / (kappa / dt));
-        for (a, &l) in acc.iter().zip(&rates) {
+        let t = KernelTerm::new(nu, tau, c0, 0.5 / (kappa / dt), false);
+        add_log_kernel(&rates, &mut acc, &t);
+        let mut acc1 = vec![1.0; rates.len()];
+        let mut acc2 = vec![0.0; rates.len()];
+        add_log_kernel_twice(&rates, &mut acc1, &mut acc2, &t);
+        for (i, (a, &l)) in acc.iter().zip(&rates).enumerate() {
             let want = log_kernel(nu, dead_time(l, tau), kappa, dt);
             assert!(
                 (a - want).abs() <= 1e-12 * want.abs().max(1.0),
                 "{l}: {a} vs {want}"
             );
+            assert!((acc2[i] - want).abs() <= 1e-12 * want.abs().max(1.0));
+            assert!((acc1[i] - 1.0 - want).abs() <= 1e-12 * want.abs().max(1.0));
         }
+    }
+
+    #[test]
+    fn the_readings_kernel_by_hand() {
+        // κ = 225, Δt = 1, ν = 900, no dead time: variance 225 · 900 =
+        // 202 500, so ln N(900; λ', 202 500) for every particle:
+        // −½ ln(2π · 202 500) − (900 − λ')²/405 000. λ' = 900: −7.028 186;
+        // λ' = 1350: that − 0.5 (450² / 405 000 = 0.5).
+        let c0 = -0.5 * (radloc_core::physics::LN_2PI + (225.0 as Real).ln());
+        let t = KernelTerm::new(900.0, 0.0, c0, 0.5 / 225.0, true);
+        let base = -0.5 * (2.0 * std::f64::consts::PI * 202_500.0).ln();
+        assert!((base - -7.028_186).abs() < 1e-6, "{base}");
+        let rates = vec![900.0, 1350.0, 900.0, 900.0, 450.0];
+        let mut acc = vec![0.0; rates.len()];
+        add_log_kernel(&rates, &mut acc, &t);
+        assert!((acc[0] - base).abs() < 1e-12);
+        assert!((acc[1] - (base - 0.5)).abs() < 1e-12);
+        assert!((acc[4] - (base - 0.5)).abs() < 1e-12, "the scalar tail");
+        // A zero reading takes the variance of ν = 1: κ.
+        let z = KernelTerm::new(0.0, 0.0, c0, 0.5 / 225.0, true);
+        assert!((z.of(15.0) - (c0 - 225.0 / 450.0)).abs() < 1e-12);
     }
 
     #[test]

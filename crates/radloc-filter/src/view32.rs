@@ -91,6 +91,8 @@ pub struct View32 {
     /// The log kernel's constant and 1/(2κ/Δt) (eq. 8).
     c0: Real,
     inv2k: Real,
+    /// The reading's variance (`filter.kernel = "reading"`).
+    reading: bool,
 }
 
 /// `src` (f64) minus `off` into `dst` (f32, eight per element); lanes past
@@ -153,6 +155,7 @@ impl View32 {
         let kappa_dt = cfg.params.kappa / cfg.sample_period;
         self.c0 = -0.5 * (LN_2PI + kappa_dt.ln());
         self.inv2k = 0.5 / kappa_dt;
+        self.reading = cfg.params.kernel_form() == radloc_core::scenario::KernelForm::Reading;
         self.slot_chunks.clear();
         self.slot_chunks
             .extend((0..slots).map(|j| ps.slot_len(j).div_ceil(LANES)));
@@ -250,10 +253,11 @@ impl View32 {
     pub fn entropy_after(&mut self, p: Point, nu: Real) -> Real {
         use wide::f64x4;
         self.detected_rates(p);
+        let t = crate::simd::KernelTerm::new(nu, self.tau, self.c0, self.inv2k, self.reading);
         let (nu4, c04, k4, half) = (
             f64x4::splat(nu),
-            f64x4::splat(self.c0),
-            f64x4::splat(self.inv2k),
+            f64x4::splat(t.c),
+            f64x4::splat(t.k),
             f64x4::splat(0.5),
         );
         let mut mx = f64x4::splat(Real::NEG_INFINITY);
@@ -277,7 +281,11 @@ impl View32 {
                 let (l, lnl) = (q(&ld), q(&ln));
                 let w = f64x4::from([lw[4 * h], lw[4 * h + 1], lw[4 * h + 2], lw[4 * h + 3]]);
                 let e = nu4 - l;
-                let v = w + c04 - half * lnl - e * e * k4 / l;
+                let v = if self.reading {
+                    w + c04 - e * e * k4
+                } else {
+                    w + c04 - half * lnl - e * e * k4 / l
+                };
                 mx = mx.max(v);
                 d[4 * h..4 * h + 4].copy_from_slice(&v.to_array());
             }

@@ -171,6 +171,10 @@ pub const KEYS: &[TableDoc] = &[
                 "history_moves",
                 "Sweeps of moves checked against every measurement so far at each resampling (0: the paper's unchecked regularisation; ignored with method = \"paper\").",
             ),
+            (
+                "kernel",
+                "Variance of the likelihood kernel: \"paper\" (κλ'/Δt, eq. 8) or \"reading\" (κ·ν/Δt, the reading's own).",
+            ),
         ],
     },
     TableDoc {

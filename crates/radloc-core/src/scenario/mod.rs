@@ -192,6 +192,18 @@ pub enum FilterMethod {
     Refined,
 }
 
+/// The variance of the filter's likelihood kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum KernelForm {
+    /// The paper's eq. 8: variance κλ'/Δt of the particle's expected
+    /// detected rate λ' (its −½ ln λ' pulls the fit κ/2 below the data).
+    Paper,
+    /// The reading's variance κ·max(ν, 1)/Δt, the same for every
+    /// particle: weighted least squares, without that pull.
+    Reading,
+}
+
 /// The particle filter's parameters (paper Table 1).
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct FilterParams {
@@ -218,6 +230,8 @@ pub struct FilterParams {
     /// Sweeps of moves checked against the whole measurement history at
     /// each resampling (0: the paper's regularisation, unchecked).
     pub history_moves: usize,
+    /// The variance of the likelihood kernel.
+    pub kernel: KernelForm,
 }
 
 impl FilterParams {
@@ -227,6 +241,15 @@ impl FilterParams {
         match self.method {
             FilterMethod::Paper => 0,
             FilterMethod::Refined => self.history_moves,
+        }
+    }
+
+    /// The kernel the filter uses: `kernel` under the refined method, the
+    /// paper's under the paper's.
+    pub fn kernel_form(&self) -> KernelForm {
+        match self.method {
+            FilterMethod::Paper => KernelForm::Paper,
+            FilterMethod::Refined => self.kernel,
         }
     }
 }
@@ -1012,6 +1035,16 @@ impl Scenario {
                         f.history_moves
                     ),
                 ));
+            },
+            kernel: match f.kernel.as_str() {
+                "paper" => KernelForm::Paper,
+                "reading" => KernelForm::Reading,
+                o => {
+                    return Err(invalid(
+                        "filter.kernel",
+                        format!("filter.kernel must be \"paper\" or \"reading\", got {o:?}"),
+                    ));
+                }
             },
         };
 

@@ -231,6 +231,9 @@ pub struct RawFilter {
     /// resampling (0: the paper's unchecked regularisation). Used only
     /// with method = "refined".
     pub history_moves: usize,
+    /// The variance of the likelihood kernel: "paper" (κλ'/Δt, the
+    /// particle's expected rate) or "reading" (κ·ν/Δt, the reading's).
+    pub kernel: String,
 }
 
 impl Default for RawFilter {
@@ -255,6 +258,7 @@ impl Default for RawFilter {
             background_length: 3.0,
             refine_min_gain: 12.0,
             history_moves: 0,
+            kernel: "paper".into(),
         }
     }
 }
