@@ -135,3 +135,25 @@ fn detection_planner_corridor() {
 fn detection_planner_many_obstacles() {
     check_scenario_with(Some("many-obstacles.toml"), 60, &DETECTION);
 }
+
+/// The detection planner on the other scenarios of `scenarios/`, 200 runs
+/// each (by hand: `cargo test --release -p radloc-sim --test safety --
+/// --ignored detection_planner_200 --nocapture`).
+macro_rules! detection_200 {
+    ($($name:ident: $file:literal,)*) => {$(
+        #[test]
+        #[ignore = "minutes to an hour on 2 cores"]
+        fn $name() {
+            check_scenario_with(Some($file), 200, &DETECTION);
+        }
+    )*};
+}
+
+detection_200! {
+    detection_planner_200_corridor: "corridor.toml",
+    detection_planner_200_many_obstacles: "many-obstacles.toml",
+    detection_planner_200_yard: "yard.toml",
+    detection_planner_200_medium_field: "medium-field.toml",
+    detection_planner_200_large_field: "large-field.toml",
+    detection_planner_200_huge_field: "huge-field.toml",
+}
