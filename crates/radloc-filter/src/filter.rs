@@ -694,6 +694,51 @@ mod tests {
     }
 
     #[test]
+    fn checked_moves_do_not_depend_on_the_threads() {
+        // A filter from the prior with 3 checked sweeps and resampling at
+        // every step, over readings past a source: the same particles,
+        // weights and history sums on 1 and 3 threads (the history's sums
+        // run in chunks of particles on rayon, each in reading order).
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| {
+                let s = Scenario::load(
+                    None,
+                    &[
+                        "filter.particles=5000".into(),
+                        "filter.history_moves=3".into(),
+                        "filter.resample_threshold=5001".into(),
+                    ],
+                )
+                .unwrap();
+                let mut f = ParticleFilter::new(
+                    FilterConfig::from_scenario(&s),
+                    stream_rng(9, 0, Stream::Filter),
+                );
+                let zs = readings_past_the_source(&f, 25);
+                let mut rejected = 0;
+                for z in &zs {
+                    rejected += f.step(z).unwrap().moves.rejected;
+                }
+                let ps = f.particles();
+                let state: Vec<(u32, Real)> = (0..ps.len())
+                    .map(|i| (ps.counts()[i], ps.background(i)))
+                    .collect();
+                (state, f.history_ll.clone(), rejected)
+            })
+        };
+        let (a, la, ra) = run(1);
+        let (b, lb, rb) = run(3);
+        assert!(ra > 0, "some moves are rejected");
+        assert_eq!(ra, rb);
+        assert_eq!(a, b);
+        assert_eq!(la, lb);
+    }
+
+    #[test]
     fn the_history_keeps_a_source_its_measurements_support() {
         // Every particle proposes the death of its one source (p_D = 0.9
         // of them, no births). Unchecked, 90 % of the particles lose it;
