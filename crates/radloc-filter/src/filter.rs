@@ -211,16 +211,22 @@ impl ParticleFilter {
     /// history in order, so the result does not depend on the threads.
     fn history_log_kernel(&self, ps: &ParticleSet, out: &mut [Real]) {
         use rayon::prelude::*;
-        let c = &self.cfg;
+        let height = self.cfg.height;
         let slots = ps.max_count();
+        // Each reading's kernel constants once, for every chunk.
+        let terms: Vec<_> = self
+            .history
+            .iter()
+            .map(|&(_, nu)| self.kernel_for(nu))
+            .collect();
         out.par_chunks_mut(HISTORY_CHUNK)
             .enumerate()
             .for_each(|(k, acc)| {
                 acc.fill(0.0);
                 let mut rates = vec![0.0; acc.len()];
-                for &(p, nu) in &self.history {
-                    ps.true_rates_range_at(p, c.height, slots, k * HISTORY_CHUNK, &mut rates);
-                    crate::simd::add_log_kernel(&rates, acc, &self.kernel_for(nu));
+                for (&(p, _), t) in self.history.iter().zip(&terms) {
+                    ps.true_rates_range_at(p, height, slots, k * HISTORY_CHUNK, &mut rates);
+                    crate::simd::add_log_kernel(&rates, acc, t);
                 }
             });
     }

@@ -76,6 +76,38 @@ impl KernelTerm {
     }
 }
 
+/// A [`KernelTerm`]'s constants, four wide.
+struct Wide4 {
+    ntau: wide::f64x4,
+    floor: wide::f64x4,
+    nu: wide::f64x4,
+    c: wide::f64x4,
+    half: wide::f64x4,
+    k: wide::f64x4,
+}
+
+impl Wide4 {
+    fn of(t: &KernelTerm) -> Self {
+        use wide::f64x4;
+        Self {
+            ntau: f64x4::splat(-t.tau),
+            floor: f64x4::splat(RATE_FLOOR),
+            nu: f64x4::splat(t.nu),
+            c: f64x4::splat(t.c),
+            half: f64x4::splat(0.5),
+            k: f64x4::splat(t.k),
+        }
+    }
+
+    /// (λ′, ν − λ′) of four true rates.
+    #[inline(always)]
+    fn detected(&self, r: &[Real]) -> (wide::f64x4, wide::f64x4) {
+        let l = load(r);
+        let ld = (l * (l * self.ntau).exp()).max(self.floor);
+        (ld, self.nu - ld)
+    }
+}
+
 /// `acc[i] += term(rates[i])`: the log kernel ([`KernelTerm`]) of every
 /// particle, for true rates `rates`.
 pub fn add_log_kernel(rates: &[Real], acc: &mut [Real], t: &KernelTerm) {
@@ -85,25 +117,17 @@ pub fn add_log_kernel(rates: &[Real], acc: &mut [Real], t: &KernelTerm) {
         }
         return;
     }
-    use wide::f64x4;
-    let (ntau, floor, nu4, c04, half, k4) = (
-        f64x4::splat(-t.tau),
-        f64x4::splat(RATE_FLOOR),
-        f64x4::splat(t.nu),
-        f64x4::splat(t.c),
-        f64x4::splat(0.5),
-        f64x4::splat(t.k),
-    );
+    let w = Wide4::of(t);
     let mut ac = acc.chunks_exact_mut(4);
     let mut rc = rates.chunks_exact(4);
     for (a, r) in (&mut ac).zip(&mut rc) {
-        let l = load(r);
-        let ld = (l * (l * ntau).exp()).max(floor);
-        let d = nu4 - ld;
+        let (ld, d) = w.detected(r);
+        // Summed onto the accumulator term by term (the order of the
+        // paper's weights since the first version).
         let v = if t.reading {
-            load(a) + c04 - d * d * k4
+            load(a) + w.c - d * d * w.k
         } else {
-            load(a) + c04 - half * ld.ln() - d * d * k4 / ld
+            load(a) + w.c - w.half * ld.ln() - d * d * w.k / ld
         };
         a.copy_from_slice(&v.to_array());
     }
@@ -124,26 +148,16 @@ pub fn add_log_kernel_twice(rates: &[Real], acc: &mut [Real], acc2: &mut [Real],
         }
         return;
     }
-    use wide::f64x4;
-    let (ntau, floor, nu4, c04, half, k4) = (
-        f64x4::splat(-t.tau),
-        f64x4::splat(RATE_FLOOR),
-        f64x4::splat(t.nu),
-        f64x4::splat(t.c),
-        f64x4::splat(0.5),
-        f64x4::splat(t.k),
-    );
+    let w = Wide4::of(t);
     let mut ac = acc.chunks_exact_mut(4);
     let mut bc = acc2.chunks_exact_mut(4);
     let mut rc = rates.chunks_exact(4);
     for ((a, b), r) in (&mut ac).zip(&mut bc).zip(&mut rc) {
-        let l = load(r);
-        let ld = (l * (l * ntau).exp()).max(floor);
-        let d = nu4 - ld;
+        let (ld, d) = w.detected(r);
         let v = if t.reading {
-            c04 - d * d * k4
+            w.c - d * d * w.k
         } else {
-            c04 - half * ld.ln() - d * d * k4 / ld
+            w.c - w.half * ld.ln() - d * d * w.k / ld
         };
         a.copy_from_slice(&(load(a) + v).to_array());
         b.copy_from_slice(&(load(b) + v).to_array());
