@@ -470,6 +470,41 @@ impl DetectionMap {
         self.sums = sums;
     }
 
+    /// [`DetectionMap::add`] for every reading of `at` with true rates
+    /// `rates`, in order, with each touched point's local background
+    /// profiled once at the end instead of after every reading: the same
+    /// map up to rounding (the per-reading increments telescope), at a
+    /// fraction of the cost (one 6 × 6 Cholesky per point instead of one
+    /// per point and reading).
+    pub fn add_all(&mut self, at: &[Point], rates: &[Real]) {
+        let h = self.cfg.height;
+        let sf = self.cfg.background_variation;
+        let l = self.cfg.background_length;
+        let mut sums = std::mem::take(&mut self.sums);
+        let mut touched = vec![false; self.info.len()];
+        for (&p, &rate) in at.iter().zip(rates) {
+            if !(p.x.is_finite() && p.y.is_finite() && rate.is_finite()) {
+                continue;
+            }
+            self.readings += 1;
+            let (slope, var) = self.slope_and_variance(rate);
+            let w = slope * slope / var;
+            if !(w > 0.0 && w.is_finite()) {
+                continue;
+            }
+            self.for_points_near(p, self.cfg.cutoff, |k, c, d2| {
+                accumulate(&mut sums[k * SUMS..(k + 1) * SUMS], w, d2, p, c, h, sf, l);
+                touched[k] = true;
+            });
+        }
+        for (k, _) in touched.iter().enumerate().filter(|(_, t)| **t) {
+            let new = profiled(&sums[k * SUMS..(k + 1) * SUMS], sf);
+            self.info[k] = (self.info[k] + new - self.approx[k]).max(0.0);
+            self.approx[k] = new;
+        }
+        self.sums = sums;
+    }
+
     /// The local approximation's information of free point `k` over its
     /// information without the background field (1 before any reading):
     /// the share of a new reading's information the field leaves, about.
@@ -984,6 +1019,45 @@ mod tests {
         let above = m.points_above(1000.0, &[]);
         let frac = 1.0 - above as Real / 400.0;
         assert!((frac - s.area_fraction_below_target).abs() < 1e-12);
+    }
+
+    #[test]
+    fn adding_all_at_once_is_adding_one_at_a_time() {
+        // A background field on (the default's σ_f), readings along a wave
+        // with rates that vary, some invalid; then more after a first batch.
+        let s = radloc_core::scenario::Scenario::load(None, &[]).unwrap();
+        let cfg = DetectionConfig::from_scenario(&s);
+        assert!(cfg.background_variation > 0.0);
+        let at: Vec<Point> = (0..200)
+            .map(|k| {
+                let t = k as Real;
+                Point::new(1.0 + 0.09 * t, 10.0 + 6.0 * (0.05 * t).sin())
+            })
+            .chain([Point::new(Real::NAN, 1.0)])
+            .collect();
+        let mut rates: Vec<Real> = at.iter().map(|p| 500.0 + 40.0 * p.x).collect();
+        rates[7] = Real::NAN;
+        let (mut one, mut all) = (DetectionMap::new(cfg.clone()), DetectionMap::new(cfg));
+        for (&p, &r) in at.iter().zip(&rates) {
+            one.add(p, r);
+        }
+        all.add_all(&at[..120], &rates[..120]);
+        all.add_all(&at[120..], &rates[120..]);
+        assert_eq!(one.measurements(), all.measurements());
+        assert_eq!(all.measurements(), 199);
+        let (a, b) = (one.information(), all.information());
+        let mut seen = 0;
+        for (x, y) in a.iter().zip(b) {
+            assert!(
+                (x - y).abs() <= 1e-9 * x.abs().max(1e-12),
+                "{x} against {y}"
+            );
+            seen += usize::from(*x > 0.0);
+        }
+        assert!(seen > a.len() / 2, "{seen} of {}", a.len());
+        for k in 0..a.len() {
+            assert!((one.profile_ratio(k) - all.profile_ratio(k)).abs() < 1e-9);
+        }
     }
 
     #[test]

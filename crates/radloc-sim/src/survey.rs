@@ -340,11 +340,7 @@ pub fn final_detection_map(
         &RefineConfig::from_scenario(scenario),
         measurements,
     );
-    let add_all = |map: &mut DetectionMap| {
-        for (&p, &rate) in at.iter().zip(&rates) {
-            map.add(p, rate);
-        }
-    };
+    let add_all = |map: &mut DetectionMap| map.add_all(&at, &rates);
     if map.exact_stride(design.len + 1) == 1 {
         // Every point is computed exactly: the local approximation
         // would be overwritten, so it is built only if that fails.
