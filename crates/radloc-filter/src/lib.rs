@@ -15,6 +15,7 @@
 //! Thrun, Burgard & Fox, *Probabilistic Robotics* (2005).
 
 pub mod align;
+pub mod bordered;
 pub mod detection;
 pub mod estimate;
 pub mod filter;

@@ -38,11 +38,13 @@
 //! (2006), §2; Nocedal & Wright, *Numerical Optimization* (2006), §10.3;
 //! Knoll, *Radiation Detection and Measurement* (2010), §4.VII.
 
+use crate::bordered::{Bordered, BorderedFactor};
 use nalgebra::{DMatrix, DVector};
 use radloc_core::Region;
 use radloc_core::math::{Point, Real};
 use radloc_core::measurement::Measurement;
 use radloc_core::physics::{LN_2PI, Source, paralyzable_count_variance};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Largest number of background bumps; a larger site gets a coarser grid.
@@ -209,12 +211,21 @@ struct Basis {
     prior_sd: Real,
     len: usize,
     nx: usize,
+    ny: usize,
+    /// Bump (i, j) is number j·nx + i when x is the inner (shorter) axis,
+    /// i·ny + j otherwise: the bumps' block of the normal matrix is banded
+    /// with a half-bandwidth of about the window's extent times the
+    /// shorter axis.
+    x_inner: bool,
     lo: Point,
     h: Real,
     reach2: Real,
     /// b^(2t+1) for t = 0, 1, …
     steps: [Real; WINDOW_MAX],
     windows: Vec<Window>,
+    /// The largest difference of two bump indices a reading sees: the
+    /// half-bandwidth of the bumps' block of the normal matrix.
+    bandwidth: usize,
 }
 
 /// The bumps (i, j) a reading may see: i0 ≤ i < i0 + ni, j0 ≤ j < j0 + nj
@@ -239,11 +250,14 @@ impl Basis {
             prior_sd: 0.0,
             len: 0,
             nx: 0,
+            ny: 0,
+            x_inner: true,
             lo: Point::new(0.0, 0.0),
             h: 1.0,
             reach2: 0.0,
             steps: [0.0; WINDOW_MAX],
             windows: Vec::new(),
+            bandwidth: 0,
         };
         if !(cfg.background_variation > 0.0 && cfg.background_length > 0.0) {
             return empty;
@@ -317,17 +331,30 @@ impl Basis {
                     ay,
                 }
             })
-            .collect();
+            .collect::<Vec<Window>>();
+        let x_inner = nx <= ny;
+        let bandwidth = windows
+            .iter()
+            .filter(|w| w.ni > 0 && w.nj > 0)
+            .map(|w| {
+                let (ni, nj) = (w.ni as usize - 1, w.nj as usize - 1);
+                if x_inner { nj * nx + ni } else { ni * ny + nj }
+            })
+            .max()
+            .unwrap_or(0);
         Basis {
             width: w,
             prior_sd,
             len: nx * ny,
             nx,
+            ny,
+            x_inner,
             lo,
             h,
             reach2: reach * reach,
             steps,
             windows,
+            bandwidth,
         }
     }
 
@@ -358,16 +385,39 @@ impl Basis {
             let dx = p.x - (self.lo.x + (i0 + t) as Real * self.h);
             *d = dx * dx;
         }
-        for (u, &vy) in fy.iter().enumerate().take(nj) {
-            let j = j0 + u;
-            let dy = p.y - (self.lo.y + j as Real * self.h);
-            let dy2 = dy * dy;
-            let row = j * self.nx + i0;
-            for t in 0..ni {
-                if dx2[t] + dy2 <= self.reach2 {
-                    f(row + t, fx[t] * vy);
+        let mut dy2 = [0.0; WINDOW_MAX];
+        for (u, d) in dy2.iter_mut().enumerate().take(nj) {
+            let dy = p.y - (self.lo.y + (j0 + u) as Real * self.h);
+            *d = dy * dy;
+        }
+        if self.x_inner {
+            for u in 0..nj {
+                let row = (j0 + u) * self.nx + i0;
+                for t in 0..ni {
+                    if dx2[t] + dy2[u] <= self.reach2 {
+                        f(row + t, fx[t] * fy[u]);
+                    }
                 }
             }
+        } else {
+            for t in 0..ni {
+                let col = (i0 + t) * self.ny + j0;
+                for u in 0..nj {
+                    if dx2[t] + dy2[u] <= self.reach2 {
+                        f(col + u, fx[t] * fy[u]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The number of bump (i, j) (i along x).
+    #[cfg(test)]
+    fn index(&self, i: usize, j: usize) -> usize {
+        if self.x_inner {
+            j * self.nx + i
+        } else {
+            i * self.ny + j
         }
     }
 }
@@ -578,65 +628,79 @@ impl<'a> Problem<'a> {
     }
 
     /// Gauss-Newton normal matrix H and gradient g of the weighted
-    /// objective at `p` (evaluated in `ev`; variances `v`).
+    /// objective at `p` (evaluated in `ev`; variances `v`). H is returned
+    /// by blocks ([`Bordered`]): the bumps' banded block, and as its border
+    /// b₀ then the sources' (x, y, ln I) in θ's order; g in θ's order.
     fn normal_equations(
         &self,
         p: &Params,
         ev: &Evaluation,
         v: &[Real],
-    ) -> (DMatrix<Real>, DVector<Real>) {
+    ) -> (Bordered, DVector<Real>) {
         let np = p.theta.len();
-        // Column-major; each reading's parameters come in increasing order,
-        // so only the lower triangle is accumulated (column a, rows ≥ a:
-        // contiguous), then mirrored.
-        let mut h = vec![0.0; np * np];
+        let nb = np - p.m;
+        let mut h = Bordered::zeros(p.m, nb, self.basis.bandwidth);
         let mut grad = DVector::<Real>::zeros(np);
-        let mut idx: Vec<usize> = Vec::new();
-        let mut val: Vec<Real> = Vec::new();
+        // This reading's non-zero derivatives: bumps (index, value) in
+        // increasing order, then the border's.
+        let mut bumps: Vec<(usize, Real)> = Vec::new();
+        let mut border: Vec<Real> = vec![0.0; nb];
         let k = ev.src.len();
         for i in 0..self.ms.len() {
             let z = &self.ms[i];
             let (mu, dmu) = (ev.mu[i], ev.dmu[i]);
             let wi = 1.0 / v[i];
             let e = z.cps - mu;
-            idx.clear();
-            val.clear();
-            idx.push(0);
-            val.push(dmu);
-            self.basis.for_each(i, z.position(), |kb, b| {
-                idx.push(1 + kb);
-                val.push(dmu * b);
-            });
+            bumps.clear();
+            self.basis
+                .for_each(i, z.position(), |kb, b| bumps.push((kb, dmu * b)));
+            border[0] = dmu;
             for (j, &(x, y, l)) in ev.src.iter().enumerate() {
                 let q = ev.q[i * k + j];
-                let kk = 1 + p.m + 3 * j;
                 let c = dmu * l * 2.0 * q * q;
-                idx.extend_from_slice(&[kk, kk + 1, kk + 2]);
-                val.extend_from_slice(&[c * (z.x - x), c * (z.y - y), dmu * l * q]);
+                border[1 + 3 * j] = c * (z.x - x);
+                border[2 + 3 * j] = c * (z.y - y);
+                border[3 + 3 * j] = dmu * l * q;
             }
-            for a in 0..idx.len() {
-                let (ia, va) = (idx[a], val[a] * wi);
-                grad[ia] += va * e;
-                let col = &mut h[ia * np..(ia + 1) * np];
-                for (&ib, &vb) in idx[a..].iter().zip(&val[a..]) {
-                    col[ib] += va * vb;
+            for (a, &(ka, va)) in bumps.iter().enumerate() {
+                let va = va * wi;
+                grad[1 + ka] += va * e;
+                for &(kb, vb) in &bumps[..=a] {
+                    h.add_band(ka, kb, va * vb);
+                }
+                for (c, &vc) in border.iter().enumerate() {
+                    h.add_border(ka, c, va * vc);
                 }
             }
-        }
-        let mut h = DMatrix::from_vec(np, np, h);
-        for c in 0..np {
-            for r in (c + 1)..np {
-                h[(c, r)] = h[(r, c)];
+            for r in 0..nb {
+                let vr = border[r] * wi;
+                grad[if r == 0 { 0 } else { p.m + r }] += vr * e;
+                for (c, &vc) in border[..=r].iter().enumerate() {
+                    h.add_corner(r, c, vr * vc);
+                }
             }
         }
         if self.basis.len > 0 {
             let inv = 1.0 / (self.basis.prior_sd * self.basis.prior_sd);
             for k in 0..self.basis.len {
-                h[(1 + k, 1 + k)] += inv;
+                h.add_band(k, k, inv);
                 grad[1 + k] -= inv * p.theta[1 + k];
             }
         }
         (h, grad)
+    }
+
+    /// H⁻¹ g in θ's order, from H's factors.
+    fn solve(f: &BorderedFactor, m: usize, g: &DVector<Real>) -> DVector<Real> {
+        let mut gc = Vec::with_capacity(g.len() - m);
+        gc.push(g[0]);
+        gc.extend_from_slice(&g.as_slice()[1 + m..]);
+        let (xa, xc) = f.solve(&g.as_slice()[1..1 + m], &gc);
+        let mut x = DVector::<Real>::zeros(g.len());
+        x[0] = xc[0];
+        x.as_mut_slice()[1..1 + m].copy_from_slice(&xa);
+        x.as_mut_slice()[1 + m..].copy_from_slice(&xc[1..]);
+        x
     }
 
     /// Levenberg-Marquardt from `p`.
@@ -670,9 +734,8 @@ impl<'a> Problem<'a> {
             if let Some(target) = target {
                 let objective = self.nll(&ev) + self.prior_term(&p);
                 let left = if objective - 2.0 > target {
-                    h.clone()
-                        .cholesky()
-                        .map(|c| 0.5 * g.dot(&c.solve(&g)))
+                    h.factor(0.0)
+                        .map(|c| 0.5 * g.dot(&Self::solve(&c, p.m, &g)))
                         .unwrap_or(Real::INFINITY)
                 } else {
                     Real::INFINITY
@@ -688,16 +751,11 @@ impl<'a> Problem<'a> {
             }
             let mut improved = false;
             for _ in 0..12 {
-                let mut a = h.clone();
-                for d in 0..a.nrows() {
-                    let hd = h[(d, d)].max(1e-12);
-                    a[(d, d)] += lm * hd;
-                }
-                let Some(ch) = a.cholesky() else {
+                let Some(ch) = h.factor(lm) else {
                     lm *= 10.0;
                     continue;
                 };
-                let delta = ch.solve(&g);
+                let delta = Self::solve(&ch, p.m, &g);
                 let mut cand = p.clone();
                 for (t, d) in cand.theta.iter_mut().zip(delta.iter()) {
                     *t += d;
@@ -802,25 +860,30 @@ impl<'a> Problem<'a> {
         let d2h = self.cfg.height * self.cfg.height;
         let nx = ((max.x - min.x) / step).ceil() as usize + 1;
         let ny = ((max.y - min.y) / step).ceil() as usize + 1;
+        let xs: Vec<Real> = self.ms.iter().map(|z| z.x).collect();
+        let ys: Vec<Real> = self.ms.iter().map(|z| z.y).collect();
         // (gain, intensity) per grid point; gain −∞ where no source helps.
-        let mut grid = vec![(Real::NEG_INFINITY, 0.0); nx * ny];
-        for jy in 0..ny {
-            for ix in 0..nx {
-                let c = Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
-                if !self.cfg.region.in_boundary(c) {
-                    continue;
-                }
-                let (mut num, mut den) = (0.0, 0.0);
-                for (i, z) in self.ms.iter().enumerate() {
-                    let q = a[i] / ((z.x - c.x).powi(2) + (z.y - c.y).powi(2) + d2h);
-                    num += q * e[i];
-                    den += q * q;
-                }
-                if num > 0.0 && den > 0.0 {
-                    grid[jy * nx + ix] = (0.5 * num * num / den, num / den);
-                }
-            }
-        }
+        // Rows in parallel; each point sums over the readings in a fixed
+        // order (four interleaved partial sums, so that the loop
+        // vectorises), whatever the number of threads.
+        let grid: Vec<(Real, Real)> = (0..ny)
+            .into_par_iter()
+            .flat_map_iter(|jy| {
+                let (xs, ys, a, e) = (&xs, &ys, &a, &e);
+                (0..nx).map(move |ix| {
+                    let c = Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
+                    if !self.cfg.region.in_boundary(c) {
+                        return (Real::NEG_INFINITY, 0.0);
+                    }
+                    let (num, den) = scan_sums(c, xs, ys, a, e, d2h);
+                    if num > 0.0 && den > 0.0 {
+                        (0.5 * num * num / den, num / den)
+                    } else {
+                        (Real::NEG_INFINITY, 0.0)
+                    }
+                })
+            })
+            .collect();
         // Local maxima (no neighbour higher), strongest first, at least
         // SCAN_SEPARATION apart.
         let mut maxima: Vec<(Real, usize)> = Vec::new();
@@ -875,12 +938,14 @@ impl<'a> Problem<'a> {
         out
     }
 
-    /// Covariance of θ at `p`: the inverse Gauss-Newton Hessian.
+    /// Covariance of b₀ and the sources' (x, y, ln I) at `p` (θ without
+    /// the bumps, in its order): that block of the inverse Gauss-Newton
+    /// Hessian.
     fn covariance(&self, p: &Params) -> Option<DMatrix<Real>> {
         let ev = self.evaluated(p);
         let v = self.variances(&ev);
         let (h, _) = self.normal_equations(p, &ev, &v);
-        h.cholesky().map(|c| c.inverse())
+        h.factor(0.0).map(|c| c.border_inverse())
     }
 
     /// The white variance σ_w² (cps²) re-estimated from the residuals of
@@ -1056,7 +1121,7 @@ impl<'a> Problem<'a> {
         let sources = (0..f.params.sources())
             .map(|j| {
                 let (x, y, intensity) = f.params.source(j);
-                let k = 1 + f.params.m + 3 * j;
+                let k = 1 + 3 * j;
                 let (sx, sy) = (sd(k), sd(k + 1));
                 RefinedSource {
                     x,
@@ -1087,6 +1152,45 @@ impl<'a> Problem<'a> {
     pub fn basis_width(&self) -> Real {
         self.basis.width
     }
+}
+
+/// Σ q_i e_i and Σ q_i² with q_i = a_i / (|z_i − c|² + D²), `d2h` = D²,
+/// in four interleaved partial sums (four wide), in a fixed order.
+fn scan_sums(
+    c: Point,
+    xs: &[Real],
+    ys: &[Real],
+    a: &[Real],
+    e: &[Real],
+    d2h: Real,
+) -> (Real, Real) {
+    use wide::f64x4;
+    let load = |s: &[Real]| f64x4::from([s[0], s[1], s[2], s[3]]);
+    let (cx, cy, dh) = (f64x4::splat(c.x), f64x4::splat(c.y), f64x4::splat(d2h));
+    let (mut num, mut den) = (f64x4::ZERO, f64x4::ZERO);
+    let chunks = xs
+        .chunks_exact(4)
+        .zip(ys.chunks_exact(4))
+        .zip(a.chunks_exact(4).zip(e.chunks_exact(4)));
+    for ((x, y), (a, e)) in chunks {
+        let (dx, dy) = (load(x) - cx, load(y) - cy);
+        let q = load(a) / (dx * dx + dy * dy + dh);
+        num += q * load(e);
+        den += q * q;
+    }
+    let (num, den) = (num.to_array(), den.to_array());
+    let (mut tn, mut td) = (0.0, 0.0);
+    let full = xs.len() - xs.len() % 4;
+    for i in full..xs.len() {
+        let (dx, dy) = (xs[i] - c.x, ys[i] - c.y);
+        let q = a[i] / (dx * dx + dy * dy + d2h);
+        tn += q * e[i];
+        td += q * q;
+    }
+    (
+        (num[0] + num[2]) + (num[1] + num[3]) + tn,
+        (den[0] + den[2]) + (den[1] + den[3]) + td,
+    )
 }
 
 /// Refines the filter's final `background` and `sources` over the readings
@@ -1275,41 +1379,58 @@ mod tests {
 
     #[test]
     fn bump_values_are_the_gaussians_within_the_cutoff() {
-        let cfg = config(65.0);
-        let ms = readings(&cfg, 500.0, &[], 0.0, 1);
-        let basis = Basis::new(&cfg, &ms);
-        let w = basis.width;
-        let (lo, h) = (basis.lo, basis.h);
-        let reach2 = (BASIS_CUTOFF * w).powi(2);
-        let ny = basis.len / basis.nx;
-        let mut seen = 0;
-        for (r, m) in ms.iter().enumerate().step_by(7) {
-            let mut got = Vec::new();
-            basis.for_each(r, m.position(), |k, v| got.push((k, v)));
-            // Every bump of the grid within the cutoff, in increasing order,
-            // with its value e^(−d²/(2w²)) to round-off.
-            let mut want = Vec::new();
-            for j in 0..ny {
-                for i in 0..basis.nx {
-                    let d2 = m
-                        .position()
-                        .dist2(Point::new(lo.x + i as Real * h, lo.y + j as Real * h));
-                    if d2 <= reach2 {
-                        want.push((j * basis.nx + i, (-d2 / (2.0 * w * w)).exp()));
+        // The reference site (23 × 16 m: y the inner, shorter axis) and a
+        // tall strip (8 × 30 m: x inner).
+        let mut tall = config(65.0);
+        let corners = [(0.0, 0.0), (8.0, 0.0), (8.0, 30.0), (0.0, 30.0)];
+        let corners: Vec<Point> = corners.iter().map(|&(x, y)| Point::new(x, y)).collect();
+        tall.region = Region::new(&corners, &[]).unwrap();
+        for (cfg, x_inner) in [(config(65.0), false), (tall, true)] {
+            let ms = readings(&cfg, 500.0, &[], 0.0, 1);
+            let basis = Basis::new(&cfg, &ms);
+            assert_eq!(basis.x_inner, x_inner);
+            let w = basis.width;
+            let (lo, h) = (basis.lo, basis.h);
+            let reach2 = (BASIS_CUTOFF * w).powi(2);
+            assert_eq!(basis.nx * basis.ny, basis.len);
+            let mut seen = 0;
+            let mut widest = 0;
+            for (r, m) in ms.iter().enumerate().step_by(7) {
+                let mut got = Vec::new();
+                basis.for_each(r, m.position(), |k, v| got.push((k, v)));
+                // Every bump of the grid within the cutoff, in increasing
+                // order, with its value e^(−d²/(2w²)) to round-off.
+                let mut want = Vec::new();
+                for j in 0..basis.ny {
+                    for i in 0..basis.nx {
+                        let d2 = m
+                            .position()
+                            .dist2(Point::new(lo.x + i as Real * h, lo.y + j as Real * h));
+                        if d2 <= reach2 {
+                            want.push((basis.index(i, j), (-d2 / (2.0 * w * w)).exp()));
+                        }
                     }
                 }
+                want.sort_by_key(|e| e.0);
+                assert_eq!(got.len(), want.len(), "reading {r}");
+                for ((k, v), (kw, vw)) in got.iter().zip(&want) {
+                    assert_eq!(k, kw);
+                    assert!(
+                        (v - vw).abs() <= 1e-13 * vw,
+                        "reading {r}, bump {k}: {v} vs {vw}"
+                    );
+                }
+                if let (Some(a), Some(b)) = (got.first(), got.last()) {
+                    widest = widest.max(b.0 - a.0);
+                }
+                seen += got.len();
             }
-            assert_eq!(got.len(), want.len(), "reading {r}");
-            for ((k, v), (kw, vw)) in got.iter().zip(&want) {
-                assert_eq!(k, kw);
-                assert!(
-                    (v - vw).abs() <= 1e-13 * vw,
-                    "reading {r}, bump {k}: {v} vs {vw}"
-                );
-            }
-            seen += got.len();
+            assert!(seen > 0);
+            // The band holds every pair a reading couples, and it spans
+            // a few rows of the shorter axis, not of the longer.
+            assert!(widest <= basis.bandwidth, "{widest} > {}", basis.bandwidth);
+            assert!(basis.bandwidth < WINDOW_MAX * basis.nx.min(basis.ny));
         }
-        assert!(seen > 0);
     }
 
     #[test]

@@ -1,0 +1,406 @@
+//! Symmetric positive definite systems whose matrix is a banded block
+//! bordered by a few dense rows and columns:
+//!
+//! ```text
+//!     H = [ A   B ]    A: m × m, banded (A_ij = 0 for |i − j| > w),
+//!         [ Bᵀ  C ]    B: m × n, C: n × n, both dense, n small.
+//! ```
+//!
+//! The refinement's normal matrix has this shape: the background bumps
+//! form A (a reading couples only bumps within a few widths of each other,
+//! so in grid order A is banded), the mean background and the sources'
+//! parameters the border (every reading may couple them with everything).
+//! Factorising H densely costs (m + n)³/6 multiply-adds; by blocks it costs
+//! about m w²/2 (the banded Cholesky A = L Lᵀ) + m w n (Y = L⁻¹ B) + m n²/2
+//! (the Schur complement S = C − Yᵀ Y) + n³/6 (S's dense Cholesky). On the
+//! large field (m = 782, w ≈ 150, n = 16) that is about 30 times less.
+//!
+//! References: Golub & Van Loan, *Matrix Computations* (4th ed., 2013),
+//! §4.3.5 (banded Cholesky) and §3.2.10 (block elimination, the Schur
+//! complement).
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use radloc_core::math::Real;
+
+/// The lower triangles of A (its band), B and C of a bordered system,
+/// to be accumulated and then factorised.
+#[derive(Debug, Clone)]
+pub struct Bordered {
+    m: usize,
+    n: usize,
+    w: usize,
+    /// Row i holds A_(i, i−w..=i) at `i·(w+1) + (j + w − i)`; the slots
+    /// of columns below 0 stay 0.
+    band: Vec<Real>,
+    /// B column-major: B_(i, c) at `c·m + i`.
+    border: Vec<Real>,
+    /// C row-major, lower triangle used: C_(r, c), r ≥ c, at `r·n + c`.
+    corner: Vec<Real>,
+}
+
+/// The factors of a [`Bordered`] system.
+#[derive(Debug, Clone)]
+pub struct BorderedFactor {
+    m: usize,
+    n: usize,
+    w: usize,
+    /// L of A = L Lᵀ, stored as [`Bordered::band`].
+    band: Vec<Real>,
+    /// Y = L⁻¹ B, column-major.
+    y: Vec<Real>,
+    /// The Cholesky factor of S = C − Yᵀ Y.
+    schur: Cholesky<Real, Dyn>,
+}
+
+impl Bordered {
+    /// A zero system with a banded block of order `m` and half-bandwidth
+    /// `w` and a border of `n` rows and columns.
+    pub fn zeros(m: usize, n: usize, w: usize) -> Self {
+        let w = w.min(m.saturating_sub(1));
+        Self {
+            m,
+            n,
+            w,
+            band: vec![0.0; m * (w + 1)],
+            border: vec![0.0; m * n],
+            corner: vec![0.0; n * n],
+        }
+    }
+
+    pub fn band_order(&self) -> usize {
+        self.m
+    }
+
+    pub fn border_order(&self) -> usize {
+        self.n
+    }
+
+    pub fn half_bandwidth(&self) -> usize {
+        self.w
+    }
+
+    /// A_ij += v, for i ≥ j within the band.
+    #[inline]
+    pub fn add_band(&mut self, i: usize, j: usize, v: Real) {
+        debug_assert!(i >= j && i - j <= self.w && i < self.m);
+        self.band[i * (self.w + 1) + j + self.w - i] += v;
+    }
+
+    /// Row i of A's band: A_(i, i−w..=i), mutable (slot k is column
+    /// i − w + k).
+    #[inline]
+    pub fn band_row_mut(&mut self, i: usize) -> &mut [Real] {
+        let s = self.w + 1;
+        &mut self.band[i * s..(i + 1) * s]
+    }
+
+    /// B_(i, c) += v.
+    #[inline]
+    pub fn add_border(&mut self, i: usize, c: usize, v: Real) {
+        self.border[c * self.m + i] += v;
+    }
+
+    /// C_(r, c) += v, for r ≥ c.
+    #[inline]
+    pub fn add_corner(&mut self, r: usize, c: usize, v: Real) {
+        debug_assert!(r >= c);
+        self.corner[r * self.n + c] += v;
+    }
+
+    /// A_ii (i < m) or C_(i−m, i−m) (m ≤ i < m + n).
+    pub fn diagonal(&self, i: usize) -> Real {
+        if i < self.m {
+            self.band[i * (self.w + 1) + self.w]
+        } else {
+            let r = i - self.m;
+            self.corner[r * self.n + r]
+        }
+    }
+
+    /// H as a dense symmetric matrix, A's block first (for tests).
+    pub fn to_dense(&self) -> DMatrix<Real> {
+        let (m, n, w) = (self.m, self.n, self.w);
+        let mut h = DMatrix::zeros(m + n, m + n);
+        for i in 0..m {
+            for j in i.saturating_sub(w)..=i {
+                let v = self.band[i * (w + 1) + j + w - i];
+                h[(i, j)] = v;
+                h[(j, i)] = v;
+            }
+            for c in 0..n {
+                let v = self.border[c * m + i];
+                h[(i, m + c)] = v;
+                h[(m + c, i)] = v;
+            }
+        }
+        for r in 0..n {
+            for c in 0..=r {
+                let v = self.corner[r * n + c];
+                h[(m + r, m + c)] = v;
+                h[(m + c, m + r)] = v;
+            }
+        }
+        h
+    }
+
+    /// The factors of H with every diagonal entry d raised by
+    /// `lm · max(d, 1e-12)` (Levenberg-Marquardt's damping; 0 for none).
+    /// `None` when the damped H is not positive definite.
+    pub fn factor(&self, lm: Real) -> Option<BorderedFactor> {
+        let (m, n, w) = (self.m, self.n, self.w);
+        let s = w + 1;
+        let mut l = self.band.clone();
+        // 1/L_jj, so that the entries below a diagonal one are products.
+        let mut inv = vec![0.0; m];
+        for i in 0..m {
+            let d = l[i * s + w];
+            l[i * s + w] = d + lm * d.max(1e-12);
+        }
+        // Row by row (Cholesky-Banachiewicz): L_ij for j = i−w..=i from
+        // the rows above, each a dot product of two contiguous slices.
+        for i in 0..m {
+            let j0 = i.saturating_sub(w);
+            for j in j0..=i {
+                let k0 = j0.max(j.saturating_sub(w));
+                let (above, row) = l.split_at_mut(i * s);
+                let (row_i, _) = row.split_at_mut(s);
+                let mut acc = row_i[j + w - i];
+                if j < i {
+                    let rj = &above[j * s..(j + 1) * s];
+                    let a = &row_i[k0 + w - i..j + w - i];
+                    let b = &rj[k0 + w - j..w];
+                    acc -= dot(a, b);
+                    row_i[j + w - i] = acc * inv[j];
+                } else {
+                    acc -= dot(&row_i[k0 + w - i..w], &row_i[k0 + w - i..w]);
+                    if !(acc > 0.0 && acc.is_finite()) {
+                        return None;
+                    }
+                    row_i[w] = acc.sqrt();
+                    inv[i] = 1.0 / row_i[w];
+                }
+            }
+        }
+        // Y = L⁻¹ B, a column at a time.
+        let mut y = self.border.clone();
+        for c in 0..n {
+            forward(&l, m, w, &mut y[c * m..(c + 1) * m]);
+        }
+        // S = C − Yᵀ Y.
+        let mut sm = DMatrix::<Real>::zeros(n, n);
+        for r in 0..n {
+            for c in 0..=r {
+                let mut v = self.corner[r * n + c];
+                if r == c {
+                    v += lm * v.max(1e-12);
+                }
+                v -= dot(&y[r * m..(r + 1) * m], &y[c * m..(c + 1) * m]);
+                sm[(r, c)] = v;
+                sm[(c, r)] = v;
+            }
+        }
+        let schur = Cholesky::new(sm)?;
+        Some(BorderedFactor {
+            m,
+            n,
+            w,
+            band: l,
+            y,
+            schur,
+        })
+    }
+}
+
+impl BorderedFactor {
+    /// The solution (x_A, x_C) of H x = (g_A, g_C).
+    pub fn solve(&self, ga: &[Real], gc: &[Real]) -> (Vec<Real>, Vec<Real>) {
+        let (m, n) = (self.m, self.n);
+        debug_assert!(ga.len() == m && gc.len() == n);
+        let mut u = ga.to_vec();
+        forward(&self.band, m, self.w, &mut u);
+        let z = DVector::from_iterator(
+            n,
+            (0..n).map(|c| gc[c] - dot(&self.y[c * m..(c + 1) * m], &u)),
+        );
+        let xc = self.schur.solve(&z);
+        for c in 0..n {
+            let col = &self.y[c * m..(c + 1) * m];
+            for (ui, yi) in u.iter_mut().zip(col) {
+                *ui -= yi * xc[c];
+            }
+        }
+        backward(&self.band, m, self.w, &mut u);
+        (u, xc.iter().copied().collect())
+    }
+
+    /// The border block of H⁻¹: S⁻¹.
+    pub fn border_inverse(&self) -> DMatrix<Real> {
+        self.schur.inverse()
+    }
+}
+
+/// Σ a_k b_k over the common length, in four interleaved partial sums
+/// (four wide; the order is fixed, so the result is deterministic).
+#[inline]
+fn dot(a: &[Real], b: &[Real]) -> Real {
+    use wide::f64x4;
+    let load = |s: &[Real]| f64x4::from([s[0], s[1], s[2], s[3]]);
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = f64x4::ZERO;
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc = load(x).mul_add(load(y), acc);
+    }
+    let mut tail = 0.0;
+    for (x, y) in ra.iter().zip(rb) {
+        tail += x * y;
+    }
+    let acc = acc.to_array();
+    (acc[0] + acc[2]) + (acc[1] + acc[3]) + tail
+}
+
+/// v ← L⁻¹ v for the banded lower factor `l`.
+fn forward(l: &[Real], m: usize, w: usize, v: &mut [Real]) {
+    let s = w + 1;
+    for i in 0..m {
+        let k0 = i.saturating_sub(w);
+        let row = &l[i * s..(i + 1) * s];
+        let acc = v[i] - dot(&row[k0 + w - i..w], &v[k0..i]);
+        v[i] = acc / row[w];
+    }
+}
+
+/// v ← L⁻ᵀ v for the banded lower factor `l`.
+fn backward(l: &[Real], m: usize, w: usize, v: &mut [Real]) {
+    let s = w + 1;
+    for i in (0..m).rev() {
+        let row = &l[i * s..(i + 1) * s];
+        let xi = v[i] / row[w];
+        v[i] = xi;
+        let k0 = i.saturating_sub(w);
+        for (vk, lk) in v[k0..i].iter_mut().zip(&row[k0 + w - i..w]) {
+            *vk -= lk * xi;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_core::rng::{Stream, stream_rng};
+    use rand::RngExt;
+
+    /// A random bordered SPD system: Jᵀ J + I for a J whose rows touch
+    /// at most w + 1 consecutive band unknowns and every border unknown.
+    fn random(m: usize, n: usize, w: usize, seed: u64) -> Bordered {
+        let mut rng = stream_rng(seed, 0, Stream::Detector);
+        let mut h = Bordered::zeros(m, n, w);
+        for i in 0..m {
+            h.add_band(i, i, 1.0);
+        }
+        for r in 0..n {
+            h.add_corner(r, r, 1.0);
+        }
+        for _ in 0..(3 * (m + n)) {
+            let start = if m > 0 { rng.random_range(0..m) } else { 0 };
+            let band: Vec<(usize, Real)> = (start..(start + w + 1).min(m))
+                .map(|i| (i, rng.random_range(-1.0..1.0)))
+                .collect();
+            let bord: Vec<Real> = (0..n).map(|_| rng.random_range(-1.0..1.0)).collect();
+            for (a, &(i, vi)) in band.iter().enumerate() {
+                for &(j, vj) in &band[..=a] {
+                    h.add_band(i, j, vi * vj);
+                }
+                for (c, vc) in bord.iter().enumerate() {
+                    h.add_border(i, c, vi * vc);
+                }
+            }
+            for r in 0..n {
+                for c in 0..=r {
+                    h.add_corner(r, c, bord[r] * bord[c]);
+                }
+            }
+        }
+        h
+    }
+
+    #[test]
+    fn a_two_by_two_band_with_a_border_by_hand() {
+        // H = [[4, 2, 2], [2, 5, 1], [2, 1, 6]], A the leading 2 × 2, w = 1.
+        // L of A: [[2, 0], [1, 2]]; Y = L⁻¹ [2, 1]ᵀ = [1, 0]ᵀ; S = 6 − 1 = 5.
+        // H (1, 1, 1)ᵀ = (8, 8, 9)ᵀ.
+        let mut h = Bordered::zeros(2, 1, 1);
+        h.add_band(0, 0, 4.0);
+        h.add_band(1, 0, 2.0);
+        h.add_band(1, 1, 5.0);
+        h.add_border(0, 0, 2.0);
+        h.add_border(1, 0, 1.0);
+        h.add_corner(0, 0, 6.0);
+        let f = h.factor(0.0).unwrap();
+        assert_eq!(f.band, vec![0.0, 2.0, 1.0, 2.0]);
+        assert_eq!(f.y, vec![1.0, 0.0]);
+        let (xa, xc) = f.solve(&[8.0, 8.0], &[9.0]);
+        for v in xa.iter().chain(&xc) {
+            assert!((v - 1.0).abs() < 1e-12, "{xa:?} {xc:?}");
+        }
+        // S⁻¹ = 1/5.
+        assert!((f.border_inverse()[(0, 0)] - 0.2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn solves_and_inverts_as_the_dense_cholesky() {
+        for (m, n, w, seed) in [
+            (40, 4, 7, 1),
+            (1, 2, 0, 2),
+            (30, 0, 29, 3),
+            (0, 3, 0, 4),
+            (60, 1, 12, 5),
+        ] {
+            let h = random(m, n, w, seed);
+            let dense = h.to_dense();
+            let g: Vec<Real> = (0..m + n).map(|i| (i as Real * 0.37).sin()).collect();
+            for lm in [0.0, 1e-3, 10.0] {
+                let mut d = dense.clone();
+                for i in 0..m + n {
+                    d[(i, i)] += lm * dense[(i, i)].max(1e-12);
+                }
+                let ch = d.clone().cholesky().unwrap();
+                let want = ch.solve(&DVector::from_column_slice(&g));
+                let f = h.factor(lm).unwrap();
+                let (xa, xc) = f.solve(&g[..m], &g[m..]);
+                for (i, v) in xa.iter().chain(&xc).enumerate() {
+                    assert!(
+                        (v - want[i]).abs() <= 1e-10 * (1.0 + want[i].abs()),
+                        "m {m} n {n} w {w} lm {lm}: x[{i}] {v} against {}",
+                        want[i]
+                    );
+                }
+                let inv = ch.inverse();
+                let bi = f.border_inverse();
+                for r in 0..n {
+                    for c in 0..n {
+                        let want = inv[(m + r, m + c)];
+                        assert!((bi[(r, c)] - want).abs() <= 1e-10 * (1.0 + want.abs()));
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_indefinite_matrix_is_refused() {
+        let mut h = Bordered::zeros(2, 1, 1);
+        h.add_band(0, 0, 1.0);
+        h.add_band(1, 0, 2.0);
+        h.add_band(1, 1, 1.0);
+        h.add_corner(0, 0, 1.0);
+        assert!(h.factor(0.0).is_none());
+        let mut h = Bordered::zeros(1, 1, 0);
+        h.add_band(0, 0, 1.0);
+        h.add_border(0, 0, 2.0);
+        h.add_corner(0, 0, 1.0);
+        assert!(h.factor(0.0).is_none());
+    }
+}
