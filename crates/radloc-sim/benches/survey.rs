@@ -80,6 +80,44 @@ fn bench(c: &mut Criterion) {
             },
         );
     }
+    // And on the large field's systematic survey (80 × 50 m, 782
+    // background bumps): the banded solver's case.
+    let large = Scenario::load(
+        Some(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../scenarios/large-field.toml"
+        ))),
+        &[],
+    )
+    .unwrap();
+    let run = run_systematic(&large, seed, seed, false, false, &mut NoObserver).unwrap();
+    let last = run.records.last().unwrap();
+    let starts: Vec<Source> = last
+        .sources
+        .iter()
+        .map(|e| Source {
+            x: e.x,
+            y: e.y,
+            intensity: e.intensity,
+        })
+        .collect();
+    let cfg = RefineConfig::from_scenario(&large);
+    g.bench_function(
+        format!(
+            "refinement of the large field's systematic survey, {} readings",
+            run.measurements.len()
+        ),
+        |b| {
+            b.iter(|| {
+                black_box(
+                    refine(&cfg, &run.measurements, last.background, &starts)
+                        .unwrap()
+                        .sources
+                        .len(),
+                )
+            })
+        },
+    );
     g.finish();
 }
 
