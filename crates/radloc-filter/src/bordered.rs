@@ -32,7 +32,7 @@ pub struct Bordered {
     /// Row i holds A_(i, i−w..=i) at `i·(w+1) + (j + w − i)`; the slots
     /// of columns below 0 stay 0.
     band: Vec<Real>,
-    /// B column-major: B_(i, c) at `c·m + i`.
+    /// B row-major: B_(i, c) at `i·n + c` (a reading adds to whole rows).
     border: Vec<Real>,
     /// C row-major, lower triangle used: C_(r, c), r ≥ c, at `r·n + c`.
     corner: Vec<Real>,
@@ -97,7 +97,16 @@ impl Bordered {
     /// B_(i, c) += v.
     #[inline]
     pub fn add_border(&mut self, i: usize, c: usize, v: Real) {
-        self.border[c * self.m + i] += v;
+        self.border[i * self.n + c] += v;
+    }
+
+    /// B_(i, c) += s · v_c for every c (v of length n).
+    #[inline]
+    pub fn add_border_row(&mut self, i: usize, s: Real, v: &[Real]) {
+        let n = self.n;
+        for (b, &vc) in self.border[i * n..(i + 1) * n].iter_mut().zip(v) {
+            *b += s * vc;
+        }
     }
 
     /// C_(r, c) += v, for r ≥ c.
@@ -128,7 +137,7 @@ impl Bordered {
                 h[(j, i)] = v;
             }
             for c in 0..n {
-                let v = self.border[c * m + i];
+                let v = self.border[i * n + c];
                 h[(i, m + c)] = v;
                 h[(m + c, i)] = v;
             }
@@ -181,8 +190,13 @@ impl Bordered {
                 }
             }
         }
-        // Y = L⁻¹ B, a column at a time.
-        let mut y = self.border.clone();
+        // Y = L⁻¹ B, a column at a time (column-major).
+        let mut y = vec![0.0; m * n];
+        for i in 0..m {
+            for c in 0..n {
+                y[c * m + i] = self.border[i * n + c];
+            }
+        }
         for c in 0..n {
             forward(&l, m, w, &mut y[c * m..(c + 1) * m]);
         }

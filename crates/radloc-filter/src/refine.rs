@@ -665,12 +665,13 @@ impl<'a> Problem<'a> {
             for (a, &(ka, va)) in bumps.iter().enumerate() {
                 let va = va * wi;
                 grad[1 + ka] += va * e;
+                // Row ka of the band: column kb at slot kb + w − ka.
+                let w = h.half_bandwidth();
+                let row = h.band_row_mut(ka);
                 for &(kb, vb) in &bumps[..=a] {
-                    h.add_band(ka, kb, va * vb);
+                    row[kb + w - ka] += va * vb;
                 }
-                for (c, &vc) in border.iter().enumerate() {
-                    h.add_border(ka, c, va * vc);
-                }
+                h.add_border_row(ka, va, &border);
             }
             for r in 0..nb {
                 let vr = border[r] * wi;
