@@ -67,14 +67,6 @@ impl Bordered {
         }
     }
 
-    pub fn band_order(&self) -> usize {
-        self.m
-    }
-
-    pub fn border_order(&self) -> usize {
-        self.n
-    }
-
     pub fn half_bandwidth(&self) -> usize {
         self.w
     }
@@ -94,9 +86,9 @@ impl Bordered {
         &mut self.band[i * s..(i + 1) * s]
     }
 
-    /// B_(i, c) += v.
-    #[inline]
-    pub fn add_border(&mut self, i: usize, c: usize, v: Real) {
+    /// B_(i, c) += v (for tests; the refinement adds whole rows).
+    #[cfg(test)]
+    fn add_border(&mut self, i: usize, c: usize, v: Real) {
         self.border[i * self.n + c] += v;
     }
 
@@ -116,18 +108,9 @@ impl Bordered {
         self.corner[r * self.n + c] += v;
     }
 
-    /// A_ii (i < m) or C_(i−m, i−m) (m ≤ i < m + n).
-    pub fn diagonal(&self, i: usize) -> Real {
-        if i < self.m {
-            self.band[i * (self.w + 1) + self.w]
-        } else {
-            let r = i - self.m;
-            self.corner[r * self.n + r]
-        }
-    }
-
-    /// H as a dense symmetric matrix, A's block first (for tests).
-    pub fn to_dense(&self) -> DMatrix<Real> {
+    /// H as a dense symmetric matrix, A's block first.
+    #[cfg(test)]
+    fn to_dense(&self) -> DMatrix<Real> {
         let (m, n, w) = (self.m, self.n, self.w);
         let mut h = DMatrix::zeros(m + n, m + n);
         for i in 0..m {

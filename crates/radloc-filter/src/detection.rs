@@ -443,10 +443,9 @@ impl DetectionMap {
             return;
         }
         self.readings += 1;
-        let (slope, var) = self.slope_and_variance(rate);
         // Beyond the counter's peak the slope is negative: the square counts.
-        let w = slope * slope / var;
-        if !(w > 0.0 && w.is_finite()) {
+        let w = self.reading_weight(rate);
+        if w <= 0.0 {
             return;
         }
         let h = self.cfg.height;
@@ -487,9 +486,8 @@ impl DetectionMap {
                 continue;
             }
             self.readings += 1;
-            let (slope, var) = self.slope_and_variance(rate);
-            let w = slope * slope / var;
-            if !(w > 0.0 && w.is_finite()) {
+            let w = self.reading_weight(rate);
+            if w <= 0.0 {
                 continue;
             }
             self.for_points_near(p, self.cfg.cutoff, |k, c, d2| {

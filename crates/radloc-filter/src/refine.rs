@@ -646,6 +646,7 @@ impl<'a> Problem<'a> {
         let mut bumps: Vec<(usize, Real)> = Vec::new();
         let mut border: Vec<Real> = vec![0.0; nb];
         let k = ev.src.len();
+        let w = h.half_bandwidth();
         for i in 0..self.ms.len() {
             let z = &self.ms[i];
             let (mu, dmu) = (ev.mu[i], ev.dmu[i]);
@@ -666,7 +667,6 @@ impl<'a> Problem<'a> {
                 let va = va * wi;
                 grad[1 + ka] += va * e;
                 // Row ka of the band: column kb at slot kb + w − ka.
-                let w = h.half_bandwidth();
                 let row = h.band_row_mut(ka);
                 for &(kb, vb) in &bumps[..=a] {
                     row[kb + w - ka] += va * vb;

@@ -1,12 +1,14 @@
 //! Whole surveys on one thread: an active survey of the reference site
 //! (about 300 iterations at N = 10^4) and a systematic one (472 samples).
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
 use radloc_core::Scenario;
-use radloc_core::physics::Source;
 use radloc_filter::{RefineConfig, refine};
 use radloc_planner::active::ActivePlanner;
-use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active, run_systematic};
+use radloc_sim::survey::{
+    ActiveOptions, NoObserver, RunSeed, SurveyRun, run_active, run_systematic,
+};
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
@@ -43,7 +45,6 @@ fn bench(c: &mut Criterion) {
     );
     // The refinement alone, on the active survey's 304 readings and on the
     // systematic survey's 472, from the filter's final hypotheses.
-    let cfg = RefineConfig::from_scenario(&s);
     let opts = ActiveOptions {
         seed,
         no_sources: false,
@@ -53,32 +54,11 @@ fn bench(c: &mut Criterion) {
     let active = run_active(&s, &opts, planner, &mut NoObserver).unwrap();
     let sys = run_systematic(&s, seed, seed, false, false, &mut NoObserver).unwrap();
     for (name, run) in [("active", &active), ("systematic", &sys)] {
-        let last = run.records.last().unwrap();
-        let starts: Vec<Source> = last
-            .sources
-            .iter()
-            .map(|e| Source {
-                x: e.x,
-                y: e.y,
-                intensity: e.intensity,
-            })
-            .collect();
-        g.bench_function(
-            format!(
-                "refinement of the {name} survey's {} readings",
-                run.measurements.len()
-            ),
-            |b| {
-                b.iter(|| {
-                    black_box(
-                        refine(&cfg, &run.measurements, last.background, &starts)
-                            .unwrap()
-                            .sources
-                            .len(),
-                    )
-                })
-            },
+        let label = format!(
+            "refinement of the {name} survey's {} readings",
+            run.measurements.len()
         );
+        bench_refinement(&mut g, &label, &s, run);
     }
     // And on the large field's systematic survey (80 × 50 m, 782
     // background bumps): the banded solver's case.
@@ -91,34 +71,34 @@ fn bench(c: &mut Criterion) {
     )
     .unwrap();
     let run = run_systematic(&large, seed, seed, false, false, &mut NoObserver).unwrap();
-    let last = run.records.last().unwrap();
-    let starts: Vec<Source> = last
-        .sources
-        .iter()
-        .map(|e| Source {
-            x: e.x,
-            y: e.y,
-            intensity: e.intensity,
-        })
-        .collect();
-    let cfg = RefineConfig::from_scenario(&large);
-    g.bench_function(
-        format!(
-            "refinement of the large field's systematic survey, {} readings",
-            run.measurements.len()
-        ),
-        |b| {
-            b.iter(|| {
-                black_box(
-                    refine(&cfg, &run.measurements, last.background, &starts)
-                        .unwrap()
-                        .sources
-                        .len(),
-                )
-            })
-        },
+    let label = format!(
+        "refinement of the large field's systematic survey, {} readings",
+        run.measurements.len()
     );
+    bench_refinement(&mut g, &label, &large, &run);
     g.finish();
+}
+
+/// The refinement of `run`'s readings from the filter's final hypotheses.
+fn bench_refinement(
+    g: &mut BenchmarkGroup<'_, WallTime>,
+    label: &str,
+    s: &Scenario,
+    run: &SurveyRun,
+) {
+    let cfg = RefineConfig::from_scenario(s);
+    let last = run.records.last().unwrap().estimate();
+    let starts = last.as_sources();
+    g.bench_function(label, |b| {
+        b.iter(|| {
+            black_box(
+                refine(&cfg, &run.measurements, last.background, &starts)
+                    .unwrap()
+                    .sources
+                    .len(),
+            )
+        })
+    });
 }
 
 criterion_group!(benches, bench);
