@@ -230,6 +230,24 @@ impl BorderedFactor {
         (u, xc.iter().copied().collect())
     }
 
+    /// uᵀ H⁻¹ u for u = (u_A, u_C): ‖L⁻¹ u‖² with H = L Lᵀ by blocks,
+    /// ‖L_A⁻¹ u_A‖² + ‖L_S⁻¹ (u_C − Yᵀ L_A⁻¹ u_A)‖². `ua` is overwritten.
+    pub fn inverse_quadratic(&self, ua: &mut [Real], uc: &[Real]) -> Real {
+        let (m, n) = (self.m, self.n);
+        debug_assert!(ua.len() == m && uc.len() == n);
+        forward(&self.band, m, self.w, ua);
+        let z = DVector::from_iterator(
+            n,
+            (0..n).map(|c| uc[c] - dot(&self.y[c * m..(c + 1) * m], ua)),
+        );
+        let zs = self
+            .schur
+            .l_dirty()
+            .solve_lower_triangular(&z)
+            .map_or(Real::INFINITY, |v| v.norm_squared());
+        dot(ua, ua) + zs
+    }
+
     /// The border block of H⁻¹: S⁻¹.
     pub fn border_inverse(&self) -> DMatrix<Real> {
         self.schur.inverse()

@@ -24,12 +24,12 @@
 //!   kept inside the outer boundary.
 //! * **Model selection.** From the filter's hypotheses, sources are removed
 //!   while the weakest one's removal costs less than the threshold, and
-//!   added at the best position of a scan of the site (the score of one more
-//!   source against the residuals) while the refit gains more than it. The
-//!   threshold is the Bayesian information criterion's 3/2 ln n nats per
-//!   source (three parameters), n the number of readings, floored at
-//!   `min_gain` nats to keep the false alarms of a scan over the whole site
-//!   rare.
+//!   added at the best position of a scan of the site (the score test of
+//!   one more source, every other parameter profiled out) while the refit
+//!   gains more than it. The threshold is the Bayesian information
+//!   criterion's 3/2 ln n nats per source (three parameters), n the number
+//!   of readings, floored at `min_gain` nats to keep the false alarms of a
+//!   scan over the whole site rare.
 //! * **Uncertainty.** The inverse Gauss-Newton Hessian at the optimum gives
 //!   the standard deviations of every position, intensity and b₀.
 //!
@@ -56,6 +56,38 @@ pub const SCAN_CANDIDATES: usize = 8;
 
 /// See [`SCAN_CANDIDATES`] (m).
 pub const SCAN_SEPARATION: Real = 2.0;
+
+/// Points of the coarse grid on which the scan's profiled information is
+/// computed (at most about; the spacing is at least 1 m).
+const PROFILE_POINTS: usize = 1500;
+
+/// Readings farther than this (m) from a point are left out of its
+/// profiled information (at 15 m a reading's g² is 2·10⁻⁵ of its value at
+/// 1 m).
+const PROFILE_CUTOFF: Real = 15.0;
+
+/// Least share of a point's information the profiling may leave: rounding
+/// in S − uᵀH⁻¹u must not make a point's score unbounded.
+const PROFILE_FLOOR: Real = 1e-3;
+
+/// [`Problem::profile_grid`]'s ratios, row-major over a grid from `lo`.
+struct ProfileGrid {
+    lo: Point,
+    step: Real,
+    nx: usize,
+    ny: usize,
+    ratio: Vec<Real>,
+}
+
+impl ProfileGrid {
+    /// The ratio at the grid point nearest `p`.
+    fn at(&self, p: Point) -> Real {
+        let cell = |t: Real, n: usize| ((t / self.step).round().max(0.0) as usize).min(n - 1);
+        let i = cell(p.x - self.lo.x, self.nx);
+        let j = cell(p.y - self.lo.y, self.ny);
+        self.ratio[j * self.nx + i]
+    }
+}
 
 /// Bumps are cut off beyond this many widths (e^(−4.5) ≈ 1 %).
 const BASIS_CUTOFF: Real = 3.0;
@@ -645,24 +677,11 @@ impl<'a> Problem<'a> {
         // increasing order, then the border's.
         let mut bumps: Vec<(usize, Real)> = Vec::new();
         let mut border: Vec<Real> = vec![0.0; nb];
-        let k = ev.src.len();
         let w = h.half_bandwidth();
         for i in 0..self.ms.len() {
-            let z = &self.ms[i];
-            let (mu, dmu) = (ev.mu[i], ev.dmu[i]);
             let wi = 1.0 / v[i];
-            let e = z.cps - mu;
-            bumps.clear();
-            self.basis
-                .for_each(i, z.position(), |kb, b| bumps.push((kb, dmu * b)));
-            border[0] = dmu;
-            for (j, &(x, y, l)) in ev.src.iter().enumerate() {
-                let q = ev.q[i * k + j];
-                let c = dmu * l * 2.0 * q * q;
-                border[1 + 3 * j] = c * (z.x - x);
-                border[2 + 3 * j] = c * (z.y - y);
-                border[3 + 3 * j] = dmu * l * q;
-            }
+            let e = self.ms[i].cps - ev.mu[i];
+            self.jacobian_row(i, ev, &mut bumps, &mut border);
             for (a, &(ka, va)) in bumps.iter().enumerate() {
                 let va = va * wi;
                 grad[1 + ka] += va * e;
@@ -689,6 +708,112 @@ impl<'a> Problem<'a> {
             }
         }
         (h, grad)
+    }
+
+    /// Reading `i`'s non-zero derivatives of μ at `ev`: the bumps'
+    /// (index, value) in increasing order into `bumps`, then b₀'s and the
+    /// sources' (x, y, ln I) into `border` (of length 1 + 3k).
+    #[inline]
+    fn jacobian_row(
+        &self,
+        i: usize,
+        ev: &Evaluation,
+        bumps: &mut Vec<(usize, Real)>,
+        border: &mut [Real],
+    ) {
+        let z = &self.ms[i];
+        let dmu = ev.dmu[i];
+        let k = ev.src.len();
+        bumps.clear();
+        self.basis
+            .for_each(i, z.position(), |kb, b| bumps.push((kb, dmu * b)));
+        border[0] = dmu;
+        for (j, &(x, y, l)) in ev.src.iter().enumerate() {
+            let q = ev.q[i * k + j];
+            let c = dmu * l * 2.0 * q * q;
+            border[1 + 3 * j] = c * (z.x - x);
+            border[2 + 3 * j] = c * (z.y - y);
+            border[3 + 3 * j] = dmu * l * q;
+        }
+    }
+
+    /// The share of a new source's information that is left at each point
+    /// once every other parameter (b₀, the bumps, the sources) is refitted:
+    /// r(c) = (S(c) − uᵀ H⁻¹ u) / S(c), with S(c) = Σ_i g_i²/V_i the
+    /// information of an intensity at c alone, u = Σ_i g_i J_i / V_i its
+    /// coupling to the others (g_i = dμ_i/dλ · 1/(d_i² + D²), J_i reading
+    /// i's derivatives) and H the Gauss-Newton matrix at `p`. On a coarse
+    /// grid ([`PROFILE_POINTS`]), readings within [`PROFILE_CUTOFF`];
+    /// `None` when H is not definite.
+    fn profile_grid(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Option<ProfileGrid> {
+        let n = self.ms.len();
+        let (h, _) = self.normal_equations(p, ev, v);
+        let fac = h.factor(0.0)?;
+        let (m, nb) = (p.m, p.theta.len() - p.m);
+        // Every reading's derivatives, flattened.
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut flat: Vec<(usize, Real)> = Vec::new();
+        let mut borders = vec![0.0; n * nb];
+        let mut bumps = Vec::new();
+        offsets.push(0);
+        for i in 0..n {
+            self.jacobian_row(i, ev, &mut bumps, &mut borders[i * nb..(i + 1) * nb]);
+            flat.extend_from_slice(&bumps);
+            offsets.push(flat.len());
+        }
+        let (min, max) = self.cfg.region.bbox();
+        let area = self.cfg.region.area().max(1.0);
+        let step = (area / PROFILE_POINTS as Real).sqrt().max(1.0);
+        let nx = ((max.x - min.x) / step).ceil() as usize + 1;
+        let ny = ((max.y - min.y) / step).ceil() as usize + 1;
+        let d2h = self.cfg.height * self.cfg.height;
+        let r2 = PROFILE_CUTOFF * PROFILE_CUTOFF;
+        let ratio: Vec<Real> = (0..ny)
+            .into_par_iter()
+            .flat_map_iter(|jy| {
+                let (flat, offsets, borders, fac) = (&flat, &offsets, &borders, &fac);
+                let mut ua = vec![0.0; m];
+                let mut uc = vec![0.0; nb];
+                (0..nx).map(move |ix| {
+                    let c = Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
+                    ua.fill(0.0);
+                    uc.fill(0.0);
+                    let mut s = 0.0;
+                    for i in 0..n {
+                        let d2 = self.ms[i].position().dist2(c);
+                        if d2 > r2 {
+                            continue;
+                        }
+                        let gi = ev.dmu[i] / (d2 + d2h);
+                        let wi = gi / v[i];
+                        s += wi * gi;
+                        for &(k, b) in &flat[offsets[i]..offsets[i + 1]] {
+                            ua[k] += wi * b;
+                        }
+                        for (u, b) in uc.iter_mut().zip(&borders[i * nb..(i + 1) * nb]) {
+                            *u += wi * b;
+                        }
+                    }
+                    if !(s > 0.0 && s.is_finite()) {
+                        return 1.0;
+                    }
+                    let q = fac.inverse_quadratic(&mut ua, &uc);
+                    let r = (s - q) / s;
+                    if r.is_finite() {
+                        r.clamp(PROFILE_FLOOR, 1.0)
+                    } else {
+                        1.0
+                    }
+                })
+            })
+            .collect();
+        Some(ProfileGrid {
+            lo: min,
+            step,
+            nx,
+            ny,
+            ratio,
+        })
     }
 
     /// H⁻¹ g in θ's order, from H's factors.
@@ -835,25 +960,27 @@ impl<'a> Problem<'a> {
         self.white_var
     }
 
-    /// The best position for one more source against the residuals of
-    /// `f`: a scan of the site on a grid, scored by the gain of the best
-    /// non-negative intensity there with everything else held (nats).
+    /// The best positions for one more source against the residuals of
+    /// `f`: a scan of the site on a grid, scored by the score test's gain
+    /// of the best non-negative intensity there with every other parameter
+    /// refitted (nats, to second order): ½ (Σ g_i e_i/V_i)² / (S r), with
+    /// S r the information left once the others are profiled out
+    /// ([`Self::profile_grid`]). At the optimum `f` the others' gradient is
+    /// zero, so the numerator is that of the scan with them held. Without
+    /// r (r = 1) the scan misses a weak source the background field has
+    /// half absorbed: there it scores the gain of the source against what
+    /// the field left over, not what a refit of both gains.
     fn scan_top(&self, f: &Fit, k: usize) -> Vec<(Point, Real, Real)> {
         let n = self.ms.len();
         let ev = self.evaluated(&f.params);
+        let v = self.variances(&ev);
+        let profile = self.profile_grid(&f.params, &ev, &v);
         let mut e = vec![0.0; n];
         let mut a = vec![0.0; n];
         for i in 0..n {
-            let (lam, mu, dmu) = (ev.lam[i], ev.mu[i], ev.dmu[i]);
-            let v = reading_variance(
-                lam,
-                self.cfg.dead_time,
-                self.cfg.sample_period,
-                self.white_var,
-            );
-            let sw = 1.0 / v.sqrt();
-            e[i] = (self.ms[i].cps - mu) * sw;
-            a[i] = dmu * sw;
+            let sw = 1.0 / v[i].sqrt();
+            e[i] = (self.ms[i].cps - ev.mu[i]) * sw;
+            a[i] = ev.dmu[i] * sw;
         }
         let (min, max) = self.cfg.region.bbox();
         let area = self.cfg.region.area().max(1.0);
@@ -870,13 +997,14 @@ impl<'a> Problem<'a> {
         let grid: Vec<(Real, Real)> = (0..ny)
             .into_par_iter()
             .flat_map_iter(|jy| {
-                let (xs, ys, a, e) = (&xs, &ys, &a, &e);
+                let (xs, ys, a, e, profile) = (&xs, &ys, &a, &e, &profile);
                 (0..nx).map(move |ix| {
                     let c = Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
                     if !self.cfg.region.in_boundary(c) {
                         return (Real::NEG_INFINITY, 0.0);
                     }
                     let (num, den) = scan_sums(c, xs, ys, a, e, d2h);
+                    let den = den * profile.as_ref().map_or(1.0, |g| g.at(c));
                     if num > 0.0 && den > 0.0 {
                         (0.5 * num * num / den, num / den)
                     } else {

@@ -1,12 +1,7 @@
 //! The detection-limit map against the detector it describes: a source of
 //! half the mapped limit's intensity is claimed by the default method
 //! (filter, then refinement) in at most 10 % of seeded surveys; one of the
-//! limit's intensity should be found in at least 90 %. That second claim
-//! does NOT hold yet: 31 of 40 at the worst interior point of this path
-//! (the map profiles the refinement's whole background field out, and a
-//! refit started at the truth gains 13-20 nats there, as the map says; the
-//! refinement's search finds the source in 31 of the 40). It is kept as an
-//! ignored test until the search is better.
+//! limit's intensity is found in at least 90 %.
 //!
 //! The surveys are the reference site's lawn-mower path with 4 m between
 //! its lines (so that the map varies between them), without the site's
@@ -125,7 +120,6 @@ fn a_source_at_half_the_limit_is_not_claimed() {
 }
 
 #[test]
-#[ignore = "fails: the refinement finds a source at the mapped limit in 31 of 40 runs, not 36"]
 fn a_source_at_the_limit_is_found() {
     let base = empty_site();
     let (at, limit) = worst_interior_point(&base);

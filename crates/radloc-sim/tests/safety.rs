@@ -112,9 +112,9 @@ fn large_field_200_runs() {
 
 /// About 26 000 iterations a run.
 #[test]
-#[ignore = "about 3 minutes on 2 cores"]
-fn huge_field() {
-    check_scenario(Some("huge-field.toml"), 20);
+#[ignore = "about half an hour on 2 cores"]
+fn huge_field_200_runs() {
+    check_scenario(Some("huge-field.toml"), 200);
 }
 
 /// The detection planner with the detection stop (it runs the refinement
