@@ -46,6 +46,7 @@ use radloc_core::measurement::Measurement;
 use radloc_core::physics::{LN_2PI, Source, paralyzable_count_variance};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
+use std::f64::consts::FRAC_1_SQRT_2;
 
 /// Largest number of background bumps; a larger site gets a coarser grid.
 pub const MAX_BASIS: usize = 800;
@@ -88,6 +89,13 @@ impl ProfileGrid {
         self.ratio[j * self.nx + i]
     }
 }
+
+/// The split step looks at the readings within this distance (m) of a
+/// source for a misfit.
+const SPLIT_RADIUS: Real = 3.0;
+
+/// Half the distances (m) between the two sources a split tries.
+const SPLIT_OFFSETS: [Real; 2] = [0.75, 1.5];
 
 /// Bumps are cut off beyond this many widths (e^(−4.5) ≈ 1 %).
 const BASIS_CUTOFF: Real = 3.0;
@@ -738,15 +746,32 @@ impl<'a> Problem<'a> {
     }
 
     /// The share of a new source's information that is left at each point
-    /// once every other parameter (b₀, the bumps, the sources) is refitted:
+    /// once the background (b₀ and the bumps) is refitted:
     /// r(c) = (S(c) − uᵀ H⁻¹ u) / S(c), with S(c) = Σ_i g_i²/V_i the
     /// information of an intensity at c alone, u = Σ_i g_i J_i / V_i its
-    /// coupling to the others (g_i = dμ_i/dλ · 1/(d_i² + D²), J_i reading
-    /// i's derivatives) and H the Gauss-Newton matrix at `p`. On a coarse
-    /// grid ([`PROFILE_POINTS`]), readings within [`PROFILE_CUTOFF`];
-    /// `None` when H is not definite.
+    /// coupling to the background (g_i = dμ_i/dλ · 1/(d_i² + D²), J_i
+    /// reading i's derivatives by b₀ and the bumps) and H their
+    /// Gauss-Newton matrix at `p`. The found sources enter through the
+    /// rates only, as in the detection map (profiling them too lets a
+    /// candidate beside a strong source score the small misfits of its
+    /// position). On a coarse grid ([`PROFILE_POINTS`]), readings within
+    /// [`PROFILE_CUTOFF`]; `None` when H is not definite.
     fn profile_grid(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Option<ProfileGrid> {
         let n = self.ms.len();
+        // The background alone (b₀ and the bumps): the found sources
+        // enter through the rates, as in the detection map.
+        let field = Params {
+            theta: p.theta[..1 + p.m].to_vec(),
+            m: p.m,
+        };
+        let ev = Evaluation {
+            src: Vec::new(),
+            lam: Vec::new(),
+            mu: ev.mu.clone(),
+            dmu: ev.dmu.clone(),
+            q: Vec::new(),
+        };
+        let (p, ev) = (&field, &ev);
         let (h, _) = self.normal_equations(p, ev, v);
         let fac = h.factor(0.0)?;
         let (m, nb) = (p.m, p.theta.len() - p.m);
@@ -962,14 +987,15 @@ impl<'a> Problem<'a> {
 
     /// The best positions for one more source against the residuals of
     /// `f`: a scan of the site on a grid, scored by the score test's gain
-    /// of the best non-negative intensity there with every other parameter
+    /// of the best non-negative intensity there with the background
     /// refitted (nats, to second order): ½ (Σ g_i e_i/V_i)² / (S r), with
-    /// S r the information left once the others are profiled out
-    /// ([`Self::profile_grid`]). At the optimum `f` the others' gradient is
-    /// zero, so the numerator is that of the scan with them held. Without
-    /// r (r = 1) the scan misses a weak source the background field has
-    /// half absorbed: there it scores the gain of the source against what
-    /// the field left over, not what a refit of both gains.
+    /// S r the information left once b₀ and the bumps are profiled out
+    /// ([`Self::profile_grid`]). At the optimum `f` the background's
+    /// gradient is zero, so the numerator is that of the scan with it
+    /// held. Without r (r = 1) the scan misses a weak source the
+    /// background field has half absorbed: there it scores the gain of the
+    /// source against what the field left over, not what a refit of both
+    /// gains.
     fn scan_top(&self, f: &Fit, k: usize) -> Vec<(Point, Real, Real)> {
         let n = self.ms.len();
         let ev = self.evaluated(&f.params);
@@ -1148,6 +1174,13 @@ impl<'a> Problem<'a> {
                 removals = None;
                 changed = true;
             }
+            // Split: two close sources fitted as one leave a misfit about
+            // it that no third source mends.
+            if let Some(cand) = self.best_split(&f, threshold) {
+                f = cand;
+                removals = None;
+                changed = true;
+            }
             // Forward: add the best-scoring position while the refit gains.
             while f.params.sources() < self.cfg.max_sources {
                 // The best refit from the scan's strongest local maxima: the
@@ -1202,6 +1235,82 @@ impl<'a> Problem<'a> {
             }
         }
         self.report(f, threshold, removals)
+    }
+
+    /// The best refit of `f` with one of its sources replaced by two
+    /// ([`SPLIT_OFFSETS`] along four directions, half its intensity each),
+    /// tried for the sources whose readings within [`SPLIT_RADIUS`] the
+    /// model misfits by more than `threshold` nats (½ Σ (e²/V − 1)), the
+    /// worst first, until one gains more than `threshold` (at most
+    /// `max_sources`: the weakest source is dropped from a split that
+    /// would exceed it).
+    fn best_split(&self, f: &Fit, threshold: Real) -> Option<Fit> {
+        let ev = self.evaluated(&f.params);
+        let v = self.variances(&ev);
+        let r2 = SPLIT_RADIUS * SPLIT_RADIUS;
+        // The misfit about each source, the worst first.
+        let mut flagged: Vec<(Real, usize)> = (0..f.params.sources())
+            .map(|j| {
+                let (x, y, _) = f.params.source(j);
+                let c = Point::new(x, y);
+                let mut excess = 0.0;
+                for (i, z) in self.ms.iter().enumerate() {
+                    if z.position().dist2(c) <= r2 {
+                        let e = z.cps - ev.mu[i];
+                        excess += 0.5 * (e * e / v[i] - 1.0);
+                    }
+                }
+                (excess, j)
+            })
+            .filter(|&(excess, _)| excess > threshold)
+            .collect();
+        flagged.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        for (_, j) in flagged {
+            let (x, y, intensity) = f.params.source(j);
+            let mut best: Option<Fit> = None;
+            for d in SPLIT_OFFSETS {
+                for (ux, uy) in [
+                    (1.0, 0.0),
+                    (0.0, 1.0),
+                    (FRAC_1_SQRT_2, FRAC_1_SQRT_2),
+                    (FRAC_1_SQRT_2, -FRAC_1_SQRT_2),
+                ] {
+                    let mut p = f.params.without(j);
+                    for sgn in [1.0, -1.0] {
+                        p.push_source(Source {
+                            x: x + sgn * d * ux,
+                            y: y + sgn * d * uy,
+                            intensity: 0.5 * intensity,
+                        });
+                    }
+                    if !self.in_bounds(&p) {
+                        continue;
+                    }
+                    let bar = best
+                        .as_ref()
+                        .map_or(f.objective - threshold, |b| b.objective);
+                    let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar)) else {
+                        continue;
+                    };
+                    let cand = self.prune_faint(cand);
+                    if f.objective - cand.objective > threshold
+                        && best.as_ref().is_none_or(|b| cand.objective < b.objective)
+                    {
+                        best = Some(cand);
+                    }
+                }
+            }
+            if let Some(mut cand) = best {
+                while cand.params.sources() > self.cfg.max_sources {
+                    let mut alts = self.removals(&cand);
+                    cand = alts.swap_remove(Self::weakest(&alts));
+                }
+                if f.objective - cand.objective > threshold {
+                    return Some(cand);
+                }
+            }
+        }
+        None
     }
 
     /// Removes sources fainter than 1 cps at 1 m, refitting after.
@@ -1695,6 +1804,87 @@ mod tests {
         ];
         let crowded = Problem::new(&cfg, &ms).refine(400.0, &extras);
         check(&crowded);
+    }
+
+    #[test]
+    fn profiled_share_without_a_field_by_hand() {
+        // No background field: only b₀ is profiled out. Three readings at
+        // the same rate (so the same dμ/dλ and V), 1, 2 and 3 m from a
+        // grid point, D = 1 m: q = 1/(d² + 1) = 1/2, 1/5, 1/10, and
+        // r = 1 − (Σq)² / (3 Σq²) = 1 − 0.64 / 0.9 = 13/45.
+        let mut cfg = config(0.0);
+        cfg.height = 1.0;
+        let (min, _) = cfg.region.bbox();
+        let step = (cfg.region.area() / PROFILE_POINTS as Real).sqrt().max(1.0);
+        let c = Point::new(min.x + 2.0 * step, min.y + 3.0 * step);
+        let ms: Vec<Measurement> = [(1.0, 0.0), (0.0, 2.0), (3.0, 0.0)]
+            .iter()
+            .enumerate()
+            .map(|(k, &(dx, dy))| Measurement {
+                t: k as Real,
+                x: c.x + dx,
+                y: c.y + dy,
+                heading: None,
+                cps: 500.0,
+            })
+            .collect();
+        let pr = Problem::with_white_variance(&cfg, &ms, 0.0);
+        let p = pr.start(500.0, &[]);
+        let ev = pr.evaluated(&p);
+        let v = pr.variances(&ev);
+        let grid = pr.profile_grid(&p, &ev, &v).unwrap();
+        let r = grid.at(c);
+        assert!((r - 13.0 / 45.0).abs() < 1e-12, "{r}");
+    }
+
+    #[test]
+    fn a_close_pair_fitted_as_one_is_split() {
+        let cfg = config(65.0);
+        let truth = [
+            Source {
+                x: 11.25,
+                y: 6.5,
+                intensity: 15_000.0,
+            },
+            Source {
+                x: 13.75,
+                y: 6.5,
+                intensity: 9_000.0,
+            },
+        ];
+        for t in &truth {
+            assert!(cfg.region.is_free(Point::new(t.x, t.y)));
+        }
+        let ms = readings(&cfg, 500.0, &truth, 1.0, 5);
+        let pr = Problem::new(&cfg, &ms);
+        let merged = [Source {
+            x: 12.2,
+            y: 6.6,
+            intensity: 24_000.0,
+        }];
+        let one = pr.fit(pr.start(500.0, &merged), 100);
+        let threshold = (1.5 * (ms.len() as Real).ln()).max(cfg.min_gain);
+        let split = pr
+            .best_split(&one, threshold)
+            .expect("the merged fit misfits the pair");
+        assert_eq!(split.params.sources(), 2);
+        assert!(one.objective - split.objective > threshold);
+        for t in &truth {
+            assert!(
+                (0..2).any(|j| {
+                    let (x, y, _) = split.params.source(j);
+                    Point::new(x, y).dist(Point::new(t.x, t.y)) < 0.2
+                }),
+                "no source near {t:?}: {:?}",
+                split.params
+            );
+        }
+        // And the whole refinement from the merged hypothesis ends with
+        // the pair; a well-fitted source is not split.
+        let both = pr.fit(pr.start(500.0, &truth), 100);
+        assert!(pr.best_split(&both, threshold).is_none());
+        let r = pr.refine(500.0, &merged);
+        assert_eq!(r.sources.len(), 2, "{:?}", r.sources);
     }
 
     #[test]
