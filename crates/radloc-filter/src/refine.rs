@@ -481,6 +481,10 @@ impl Params {
         self.theta
             .extend_from_slice(&[s.x, s.y, s.intensity.max(1.0).ln()]);
     }
+    /// The first source fainter than 1 cps at 1 m.
+    fn faint(&self) -> Option<usize> {
+        (0..self.sources()).find(|&j| self.theta[1 + self.m + 3 * j + 2] < 0.0)
+    }
     fn without(&self, j: usize) -> Params {
         let mut p = self.clone();
         let k = 1 + self.m + 3 * j;
@@ -867,7 +871,9 @@ impl<'a> Problem<'a> {
     /// left to gain (½ gᵀH⁻¹g), less 2 nats, is still above the target.
     /// With the target at the acceptance threshold this changes no
     /// decision; it saves the slow crawl of a spurious source through a
-    /// flat valley.
+    /// flat valley. With a target, a fit in which a source fades below
+    /// 1 cps at 1 m is given up too (such a source would be pruned, and
+    /// the model refitted without it).
     fn fit_unless_hopeless(
         &self,
         mut p: Params,
@@ -922,6 +928,12 @@ impl<'a> Problem<'a> {
                         improved = true;
                         v = self.variances(&ev);
                         s = self.weighted_objective(&p, &ev, &v);
+                        // A candidate whose source fades below 1 cps at
+                        // 1 m would be pruned after its fit: it is given
+                        // up now, not after the slow crawl of ln I.
+                        if target.is_some() && p.faint().is_some() {
+                            return None;
+                        }
                         if rel < 1e-10 {
                             return Some(self.finish(p, &ev));
                         }
@@ -1316,8 +1328,7 @@ impl<'a> Problem<'a> {
     /// Removes sources fainter than 1 cps at 1 m, refitting after.
     fn prune_faint(&self, mut f: Fit) -> Fit {
         loop {
-            let faint = (0..f.params.sources()).find(|&j| f.params.source(j).2 < 1.0);
-            match faint {
+            match f.params.faint() {
                 Some(j) => f = self.fit(f.params.without(j), 100),
                 None => return f,
             }
