@@ -67,6 +67,10 @@ const PROFILE_POINTS: usize = 1500;
 /// 1 m).
 const PROFILE_CUTOFF: Real = 15.0;
 
+/// Most readings the profiled share is summed over; a longer record is
+/// sampled evenly ([`Problem::profile_grid`]).
+const PROFILE_READINGS: usize = 20_000;
+
 /// Least share of a point's information the profiling may leave: rounding
 /// in S − uᵀH⁻¹u must not make a point's score unbounded.
 const PROFILE_FLOOR: Real = 1e-3;
@@ -499,6 +503,8 @@ pub struct Problem<'a> {
     ms: &'a [Measurement],
     basis: Basis,
     white_var: Real,
+    /// [`PROFILE_READINGS`] (a test may lower it).
+    profile_readings: usize,
 }
 
 /// The result of [`Problem::fit_from`].
@@ -552,6 +558,7 @@ impl<'a> Problem<'a> {
             cfg,
             ms,
             white_var,
+            profile_readings: PROFILE_READINGS,
         }
     }
 
@@ -759,7 +766,8 @@ impl<'a> Problem<'a> {
     /// rates only, as in the detection map (profiling them too lets a
     /// candidate beside a strong source score the small misfits of its
     /// position). On a coarse grid ([`PROFILE_POINTS`]), readings within
-    /// [`PROFILE_CUTOFF`]; `None` when H is not definite.
+    /// [`PROFILE_CUTOFF`] (at most [`PROFILE_READINGS`] of them, evenly
+    /// sampled); `None` when H is not definite.
     fn profile_grid(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Option<ProfileGrid> {
         let n = self.ms.len();
         // The background alone (b₀ and the bumps): the found sources
@@ -782,14 +790,21 @@ impl<'a> Problem<'a> {
         // Every reading's derivatives, flattened.
         let mut offsets = Vec::with_capacity(n + 1);
         let mut flat: Vec<(usize, Real)> = Vec::new();
-        let mut borders = vec![0.0; n * nb];
+        // Every `stride`-th reading, its weight times `stride`, when there
+        // are more than PROFILE_READINGS (a long recording): S and u are
+        // sums over the readings near a point, and a share of them
+        // estimates each.
+        let stride = n.div_ceil(self.profile_readings.max(1)).max(1);
+        let sampled: Vec<usize> = (0..n).step_by(stride).collect();
+        let mut borders = vec![0.0; sampled.len() * nb];
         let mut bumps = Vec::new();
         offsets.push(0);
-        for i in 0..n {
-            self.jacobian_row(i, ev, &mut bumps, &mut borders[i * nb..(i + 1) * nb]);
+        for (r, &i) in sampled.iter().enumerate() {
+            self.jacobian_row(i, ev, &mut bumps, &mut borders[r * nb..(r + 1) * nb]);
             flat.extend_from_slice(&bumps);
             offsets.push(flat.len());
         }
+        let scale = stride as Real;
         let (min, max) = self.cfg.region.bbox();
         let area = self.cfg.region.area().max(1.0);
         let step = (area / PROFILE_POINTS as Real).sqrt().max(1.0);
@@ -800,7 +815,8 @@ impl<'a> Problem<'a> {
         let ratio: Vec<Real> = (0..ny)
             .into_par_iter()
             .flat_map_iter(|jy| {
-                let (flat, offsets, borders, fac) = (&flat, &offsets, &borders, &fac);
+                let (flat, offsets, borders, fac, sampled) =
+                    (&flat, &offsets, &borders, &fac, &sampled);
                 let mut ua = vec![0.0; m];
                 let mut uc = vec![0.0; nb];
                 (0..nx).map(move |ix| {
@@ -808,18 +824,18 @@ impl<'a> Problem<'a> {
                     ua.fill(0.0);
                     uc.fill(0.0);
                     let mut s = 0.0;
-                    for i in 0..n {
+                    for (r, &i) in sampled.iter().enumerate() {
                         let d2 = self.ms[i].position().dist2(c);
                         if d2 > r2 {
                             continue;
                         }
                         let gi = ev.dmu[i] / (d2 + d2h);
-                        let wi = gi / v[i];
+                        let wi = scale * gi / v[i];
                         s += wi * gi;
-                        for &(k, b) in &flat[offsets[i]..offsets[i + 1]] {
+                        for &(k, b) in &flat[offsets[r]..offsets[r + 1]] {
                             ua[k] += wi * b;
                         }
-                        for (u, b) in uc.iter_mut().zip(&borders[i * nb..(i + 1) * nb]) {
+                        for (u, b) in uc.iter_mut().zip(&borders[r * nb..(r + 1) * nb]) {
                             *u += wi * b;
                         }
                     }
@@ -1846,6 +1862,32 @@ mod tests {
         let grid = pr.profile_grid(&p, &ev, &v).unwrap();
         let r = grid.at(c);
         assert!((r - 13.0 / 45.0).abs() < 1e-12, "{r}");
+    }
+
+    #[test]
+    fn a_long_record_is_profiled_from_a_sample() {
+        // Every reading twice in a row: every second one, weighted twice,
+        // gives the same sums, so the sampled shares are the whole
+        // record's.
+        let cfg = config(65.0);
+        let truth = [Source {
+            x: 12.5,
+            y: 6.5,
+            intensity: 19_000.0,
+        }];
+        let once = readings(&cfg, 500.0, &truth, 1.0, 3);
+        let ms: Vec<Measurement> = once.iter().flat_map(|m| [*m, *m]).collect();
+        let mut pr = Problem::with_white_variance(&cfg, &ms, 25.0);
+        let p = pr.start(500.0, &truth);
+        let ev = pr.evaluated(&p);
+        let v = pr.variances(&ev);
+        let whole = pr.profile_grid(&p, &ev, &v).unwrap();
+        pr.profile_readings = once.len();
+        let sampled = pr.profile_grid(&p, &ev, &v).unwrap();
+        assert!(whole.ratio.iter().any(|&r| r < 0.9));
+        for (a, b) in whole.ratio.iter().zip(&sampled.ratio) {
+            assert!((a - b).abs() < 1e-9, "{a} against {b}");
+        }
     }
 
     #[test]
