@@ -72,7 +72,8 @@ pub struct Args {
     #[arg(long)]
     pub fresh_noise: bool,
     /// Write into an --out directory that holds another command's output
-    /// (its files are removed first).
+    /// (its files are removed first). A directory holding a study is
+    /// never replaced: the same study resumes there, another is refused.
     #[arg(long, requires = "out")]
     pub force: bool,
 }

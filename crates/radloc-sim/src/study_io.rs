@@ -246,7 +246,7 @@ pub fn write_or_check_spec(dir: &Path, spec: &StudySpec, part: Part) -> Result<(
         let (old, old_part) = read_spec_part(dir)?;
         if !old.same_study(spec) {
             return Err(StudyError::Mismatch(format!(
-                "{}: this directory holds a study with other settings; resume it with the same options or use another directory",
+                "{}: this directory holds a study with other settings; resume it with the same options, or use another directory (--force does not replace a study: remove its files first)",
                 p.display()
             )));
         }
