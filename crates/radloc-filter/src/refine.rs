@@ -25,8 +25,8 @@
 //! * **Model selection.** From the filter's hypotheses, sources are removed
 //!   while the weakest one's removal costs less than the threshold, and
 //!   added at the best position of a scan of the site (the score test of
-//!   one more source, every other parameter profiled out) while the refit
-//!   gains more than it. The threshold is the Bayesian information
+//!   one more source, the background profiled out) while the refit gains
+//!   more than it; a source misfit about it is tried as two. The threshold is the Bayesian information
 //!   criterion's 3/2 ln n nats per source (three parameters), n the number
 //!   of readings, floored at `min_gain` nats to keep the false alarms of a
 //!   scan over the whole site rare.
@@ -1232,22 +1232,7 @@ impl<'a> Problem<'a> {
                         y: c.y,
                         intensity: (2.0 * i0).max(1.0),
                     });
-                    // Only the decision matters for a candidate that is
-                    // rejected: its fit stops once it clearly cannot gain
-                    // the threshold.
-                    let bar = best
-                        .as_ref()
-                        .map_or(f.objective - threshold, |b| b.objective);
-                    let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar)) else {
-                        continue;
-                    };
-                    let cand = self.prune_faint(cand);
-                    if f.objective - cand.objective > threshold
-                        && cand.params.sources() > f.params.sources()
-                        && best.as_ref().is_none_or(|b| cand.objective < b.objective)
-                    {
-                        best = Some(cand);
-                    }
+                    self.consider(p, &f, threshold, true, &mut best);
                 }
                 match best {
                     Some(cand) => {
@@ -1263,6 +1248,27 @@ impl<'a> Problem<'a> {
             }
         }
         self.report(f, threshold, removals)
+    }
+
+    /// Fits candidate `p` and keeps it in `best` when, pruned of faint
+    /// sources, it gains more than `threshold` over `f`, beats `best`, and
+    /// (with `grow`) holds more sources than `f`. Only the decision matters
+    /// for a candidate that is rejected: its fit stops once it clearly
+    /// cannot beat the bar.
+    fn consider(&self, p: Params, f: &Fit, threshold: Real, grow: bool, best: &mut Option<Fit>) {
+        let bar = best
+            .as_ref()
+            .map_or(f.objective - threshold, |b| b.objective);
+        let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar)) else {
+            return;
+        };
+        let cand = self.prune_faint(cand);
+        if f.objective - cand.objective > threshold
+            && (!grow || cand.params.sources() > f.params.sources())
+            && best.as_ref().is_none_or(|b| cand.objective < b.objective)
+        {
+            *best = Some(cand);
+        }
     }
 
     /// The best refit of `f` with one of its sources replaced by two
@@ -1311,20 +1317,8 @@ impl<'a> Problem<'a> {
                             intensity: 0.5 * intensity,
                         });
                     }
-                    if !self.in_bounds(&p) {
-                        continue;
-                    }
-                    let bar = best
-                        .as_ref()
-                        .map_or(f.objective - threshold, |b| b.objective);
-                    let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar)) else {
-                        continue;
-                    };
-                    let cand = self.prune_faint(cand);
-                    if f.objective - cand.objective > threshold
-                        && best.as_ref().is_none_or(|b| cand.objective < b.objective)
-                    {
-                        best = Some(cand);
+                    if self.in_bounds(&p) {
+                        self.consider(p, f, threshold, false, &mut best);
                     }
                 }
             }
@@ -1833,6 +1827,13 @@ mod tests {
         check(&crowded);
     }
 
+    /// [`Problem::profile_grid`] at `p`.
+    fn profile_at(pr: &Problem, p: &Params) -> ProfileGrid {
+        let ev = pr.evaluated(p);
+        let v = pr.variances(&ev);
+        pr.profile_grid(p, &ev, &v).unwrap()
+    }
+
     #[test]
     fn profiled_share_without_a_field_by_hand() {
         // No background field: only b₀ is profiled out. Three readings at
@@ -1856,11 +1857,7 @@ mod tests {
             })
             .collect();
         let pr = Problem::with_white_variance(&cfg, &ms, 0.0);
-        let p = pr.start(500.0, &[]);
-        let ev = pr.evaluated(&p);
-        let v = pr.variances(&ev);
-        let grid = pr.profile_grid(&p, &ev, &v).unwrap();
-        let r = grid.at(c);
+        let r = profile_at(&pr, &pr.start(500.0, &[])).at(c);
         assert!((r - 13.0 / 45.0).abs() < 1e-12, "{r}");
     }
 
@@ -1879,11 +1876,9 @@ mod tests {
         let ms: Vec<Measurement> = once.iter().flat_map(|m| [*m, *m]).collect();
         let mut pr = Problem::with_white_variance(&cfg, &ms, 25.0);
         let p = pr.start(500.0, &truth);
-        let ev = pr.evaluated(&p);
-        let v = pr.variances(&ev);
-        let whole = pr.profile_grid(&p, &ev, &v).unwrap();
+        let whole = profile_at(&pr, &p);
         pr.profile_readings = once.len();
-        let sampled = pr.profile_grid(&p, &ev, &v).unwrap();
+        let sampled = profile_at(&pr, &p);
         assert!(whole.ratio.iter().any(|&r| r < 0.9));
         for (a, b) in whole.ratio.iter().zip(&sampled.ratio) {
             assert!((a - b).abs() < 1e-9, "{a} against {b}");
