@@ -235,7 +235,9 @@ impl BorderedFactor {
     pub fn inverse_quadratic(&self, ua: &mut [Real], uc: &[Real]) -> Real {
         let (m, n) = (self.m, self.n);
         debug_assert!(ua.len() == m && uc.len() == n);
-        forward(&self.band, m, self.w, ua);
+        // L⁻¹ u is zero above u's first non-zero entry.
+        let start = ua.iter().position(|&u| u != 0.0).unwrap_or(m);
+        forward_from(&self.band, m, self.w, ua, start);
         let z = DVector::from_iterator(
             n,
             (0..n).map(|c| uc[c] - dot(&self.y[c * m..(c + 1) * m], ua)),
@@ -278,8 +280,14 @@ fn dot(a: &[Real], b: &[Real]) -> Real {
 
 /// v ← L⁻¹ v for the banded lower factor `l`.
 fn forward(l: &[Real], m: usize, w: usize, v: &mut [Real]) {
+    forward_from(l, m, w, v, 0);
+}
+
+/// [`forward`] of a `v` whose first `start` entries are zero (so are
+/// the solution's).
+fn forward_from(l: &[Real], m: usize, w: usize, v: &mut [Real], start: usize) {
     let s = w + 1;
-    for i in 0..m {
+    for i in start..m {
         let k0 = i.saturating_sub(w);
         let row = &l[i * s..(i + 1) * s];
         let acc = v[i] - dot(&row[k0 + w - i..w], &v[k0..i]);
@@ -362,6 +370,31 @@ mod tests {
         }
         // S⁻¹ = 1/5.
         assert!((f.border_inverse()[(0, 0)] - 0.2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_forward_solve_from_the_first_non_zero_is_the_full_one() {
+        let h = random(50, 3, 9, 6);
+        let f = h.factor(0.0).unwrap();
+        let mut full: Vec<Real> = (0..50)
+            .map(|i| if i < 17 { 0.0 } else { (i as Real).cos() })
+            .collect();
+        let mut from = full.clone();
+        forward(&f.band, 50, f.w, &mut full);
+        forward_from(&f.band, 50, f.w, &mut from, 17);
+        assert_eq!(full, from);
+        assert!(full[..17].iter().all(|&v| v == 0.0));
+        // And uᵀH⁻¹u, which starts there, against the dense inverse.
+        let u: Vec<Real> = (0..53)
+            .map(|i| if i < 17 { 0.0 } else { (i as Real * 0.3).sin() })
+            .collect();
+        let dense = h.to_dense().cholesky().unwrap().inverse();
+        let want = (0..53)
+            .map(|i| (0..53).map(|j| u[i] * dense[(i, j)] * u[j]).sum::<Real>())
+            .sum::<Real>();
+        let mut ua = u[..50].to_vec();
+        let got = f.inverse_quadratic(&mut ua, &u[50..]);
+        assert!((got - want).abs() <= 1e-9 * want.abs(), "{got} vs {want}");
     }
 
     #[test]

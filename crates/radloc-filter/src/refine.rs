@@ -245,11 +245,12 @@ fn median(v: &mut [Real]) -> Real {
 const WINDOW_MAX: usize = 12;
 
 /// The background bumps: their grid, width and prior standard deviation,
-/// and for every reading the window of bumps it sees. The values are not
-/// stored (that would be some thirty numbers per reading): a bump's value
+/// and for every reading the window of bumps it sees. A bump's value
 /// e^(−d²/(2w²)) is the product of an x and a y factor, and along an axis
 /// of the grid the factors follow g_(t+1) = g_t · a · b^(2t+1) with
-/// b = e^(−h²/(2w²)), so four numbers per reading give all of them.
+/// b = e^(−h²/(2w²)), so four numbers per reading give all of them; the
+/// values themselves (some thirty per reading) are stored only while
+/// they fit in [`BUMP_CACHE`].
 struct Basis {
     width: Real,
     prior_sd: Real,
@@ -267,9 +268,25 @@ struct Basis {
     /// b^(2t+1) for t = 0, 1, …
     steps: [Real; WINDOW_MAX],
     windows: Vec<Window>,
+    /// Every reading's (bump, value) pairs, when they take at most
+    /// [`BUMP_CACHE`] entries in all: read at every iteration of every
+    /// fit, they are worth storing for a survey; a long recording
+    /// computes them afresh each time (the same values, from `windows`).
+    cache: Option<BumpCache>,
     /// The largest difference of two bump indices a reading sees: the
     /// half-bandwidth of the bumps' block of the normal matrix.
     bandwidth: usize,
+}
+
+/// Most (bump, value) pairs [`Basis`] stores (12 bytes each).
+const BUMP_CACHE: usize = 1 << 20;
+
+/// Every reading's (bump, value) pairs: reading r's are at
+/// `start[r]..start[r + 1]`.
+struct BumpCache {
+    start: Vec<u32>,
+    bump: Vec<u32>,
+    value: Vec<Real>,
 }
 
 /// The bumps (i, j) a reading may see: i0 ≤ i < i0 + ni, j0 ≤ j < j0 + nj
@@ -301,6 +318,7 @@ impl Basis {
             reach2: 0.0,
             steps: [0.0; WINDOW_MAX],
             windows: Vec::new(),
+            cache: None,
             bandwidth: 0,
         };
         if !(cfg.background_variation > 0.0 && cfg.background_length > 0.0) {
@@ -386,7 +404,7 @@ impl Basis {
             })
             .max()
             .unwrap_or(0);
-        Basis {
+        let mut basis = Basis {
             width: w,
             prior_sd,
             len: nx * ny,
@@ -398,8 +416,31 @@ impl Basis {
             reach2: reach * reach,
             steps,
             windows,
+            cache: None,
             bandwidth,
+        };
+        let entries: usize = basis
+            .windows
+            .iter()
+            .map(|w| w.ni as usize * w.nj as usize)
+            .sum();
+        if entries <= BUMP_CACHE {
+            let mut c = BumpCache {
+                start: Vec::with_capacity(ms.len() + 1),
+                bump: Vec::with_capacity(entries),
+                value: Vec::with_capacity(entries),
+            };
+            c.start.push(0);
+            for (r, z) in ms.iter().enumerate() {
+                basis.for_each(r, z.position(), |k, v| {
+                    c.bump.push(k as u32);
+                    c.value.push(v);
+                });
+                c.start.push(c.bump.len() as u32);
+            }
+            basis.cache = Some(c);
         }
+        basis
     }
 
     /// Calls `f(bump, value)` for every bump within the cutoff of reading
@@ -407,6 +448,13 @@ impl Basis {
     #[inline]
     fn for_each(&self, r: usize, p: Point, mut f: impl FnMut(usize, Real)) {
         if self.len == 0 {
+            return;
+        }
+        if let Some(c) = &self.cache {
+            let (a, b) = (c.start[r] as usize, c.start[r + 1] as usize);
+            for (&k, &v) in c.bump[a..b].iter().zip(&c.value[a..b]) {
+                f(k as usize, v);
+            }
             return;
         }
         let w = &self.windows[r];
@@ -539,6 +587,17 @@ struct Fit {
 }
 
 const LN_I_MAX: Real = 18.42; // ln 1e8 cps at 1 m
+
+/// A fit has converged once a step gains, or is predicted to gain, less
+/// than this share of the objective or of [`CONVERGED_SCALE`] nats,
+/// whichever is larger (at least 10⁻⁶ nats: far below any decision's
+/// margin, and a small survey does not chase rounding).
+const CONVERGED: Real = 1e-10;
+const CONVERGED_SCALE: Real = 1e4;
+
+/// Damping (Levenberg-Marquardt's λ) up to which a candidate's
+/// hopelessness is judged by the first trial's own step.
+const LIGHT_DAMPING: Real = 1e-3;
 
 impl<'a> Problem<'a> {
     /// The problem over `ms`, its white noise estimated from the readings.
@@ -904,12 +963,25 @@ impl<'a> Problem<'a> {
         let mut hopeless = 0;
         for _ in 0..max_iter {
             let (h, g) = self.normal_equations(&p, &ev, &v);
+            // The first trial's step (None: H not definite), when the
+            // test below made it.
+            let mut first: Option<Option<DVector<Real>>> = None;
             if let Some(target) = target {
                 let objective = self.nll(&ev) + self.prior_term(&p);
                 let left = if objective - 2.0 > target {
-                    h.factor(0.0)
-                        .map(|c| 0.5 * g.dot(&Self::solve(&c, p.m, &g)))
-                        .unwrap_or(Real::INFINITY)
+                    // Under light damping the first trial's own step
+                    // gives the prediction (slightly smaller than the
+                    // undamped one: a candidate is given up a little
+                    // sooner); under heavy damping the undamped factor.
+                    let light = lm <= LIGHT_DAMPING;
+                    let made = h
+                        .factor(if light { lm } else { 0.0 })
+                        .map(|c| Self::solve(&c, p.m, &g));
+                    let left = made.as_ref().map_or(Real::INFINITY, |d| 0.5 * g.dot(d));
+                    if light {
+                        first = Some(made);
+                    }
+                    left
                 } else {
                     Real::INFINITY
                 };
@@ -924,11 +996,20 @@ impl<'a> Problem<'a> {
             }
             let mut improved = false;
             for _ in 0..12 {
-                let Some(ch) = h.factor(lm) else {
+                let made = match first.take() {
+                    Some(made) => made,
+                    None => h.factor(lm).map(|c| Self::solve(&c, p.m, &g)),
+                };
+                let Some(delta) = made else {
                     lm *= 10.0;
                     continue;
                 };
-                let delta = Self::solve(&ch, p.m, &g);
+                // The step's predicted gain, ½ gᵀδ: below the relative
+                // tolerance the fit has converged, and a step that fails
+                // to improve on rounding is not retried under more
+                // damping (each retry a factorization).
+                let tolerance = CONVERGED * s.abs().max(CONVERGED_SCALE);
+                let converged = 0.5 * g.dot(&delta) < tolerance;
                 let mut cand = p.clone();
                 for (t, d) in cand.theta.iter_mut().zip(delta.iter()) {
                     *t += d;
@@ -937,7 +1018,7 @@ impl<'a> Problem<'a> {
                     self.evaluate(&cand, &mut ev_cand);
                     let sc = self.weighted_objective(&cand, &ev_cand, &v);
                     if sc <= s {
-                        let rel = (s - sc) / s.abs().max(1.0);
+                        let gained = s - sc;
                         p = cand;
                         std::mem::swap(&mut ev, &mut ev_cand);
                         lm = (lm * 0.3).max(1e-9);
@@ -950,11 +1031,14 @@ impl<'a> Problem<'a> {
                         if target.is_some() && p.faint().is_some() {
                             return None;
                         }
-                        if rel < 1e-10 {
+                        if gained < tolerance {
                             return Some(self.finish(p, &ev));
                         }
                         break;
                     }
+                }
+                if converged {
+                    return Some(self.finish(p, &ev));
                 }
                 lm *= 10.0;
             }
@@ -1647,6 +1731,11 @@ mod tests {
         for (cfg, x_inner) in [(config(65.0), false), (tall, true)] {
             let ms = readings(&cfg, 500.0, &[], 0.0, 1);
             let basis = Basis::new(&cfg, &ms);
+            // A survey's values are stored; computed afresh (as for a
+            // long recording) they are the same to the last bit.
+            assert!(basis.cache.is_some());
+            let mut fresh = Basis::new(&cfg, &ms);
+            fresh.cache = None;
             assert_eq!(basis.x_inner, x_inner);
             let w = basis.width;
             let (lo, h) = (basis.lo, basis.h);
@@ -1657,6 +1746,9 @@ mod tests {
             for (r, m) in ms.iter().enumerate().step_by(7) {
                 let mut got = Vec::new();
                 basis.for_each(r, m.position(), |k, v| got.push((k, v)));
+                let mut computed = Vec::new();
+                fresh.for_each(r, m.position(), |k, v| computed.push((k, v)));
+                assert_eq!(got, computed, "reading {r}");
                 // Every bump of the grid within the cutoff, in increasing
                 // order, with its value e^(−d²/(2w²)) to round-off.
                 let mut want = Vec::new();
