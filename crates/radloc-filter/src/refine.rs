@@ -963,8 +963,10 @@ impl<'a> Problem<'a> {
         let mut hopeless = 0;
         for _ in 0..max_iter {
             let (h, g) = self.normal_equations(&p, &ev, &v);
-            // The first trial's step (None: H not definite), when the
-            // test below made it.
+            // The Levenberg-Marquardt step at damping `lm` (None: the
+            // damped H is not definite).
+            let step = |lm: Real| h.factor(lm).map(|c| Self::solve(&c, p.m, &g));
+            // The first trial's step, when the test below made it.
             let mut first: Option<Option<DVector<Real>>> = None;
             if let Some(target) = target {
                 let objective = self.nll(&ev) + self.prior_term(&p);
@@ -974,9 +976,7 @@ impl<'a> Problem<'a> {
                     // undamped one: a candidate is given up a little
                     // sooner); under heavy damping the undamped factor.
                     let light = lm <= LIGHT_DAMPING;
-                    let made = h
-                        .factor(if light { lm } else { 0.0 })
-                        .map(|c| Self::solve(&c, p.m, &g));
+                    let made = step(if light { lm } else { 0.0 });
                     let left = made.as_ref().map_or(Real::INFINITY, |d| 0.5 * g.dot(d));
                     if light {
                         first = Some(made);
@@ -996,18 +996,14 @@ impl<'a> Problem<'a> {
             }
             let mut improved = false;
             for _ in 0..12 {
-                let made = match first.take() {
-                    Some(made) => made,
-                    None => h.factor(lm).map(|c| Self::solve(&c, p.m, &g)),
-                };
-                let Some(delta) = made else {
+                let Some(delta) = first.take().unwrap_or_else(|| step(lm)) else {
                     lm *= 10.0;
                     continue;
                 };
-                // The step's predicted gain, ½ gᵀδ: below the relative
-                // tolerance the fit has converged, and a step that fails
-                // to improve on rounding is not retried under more
-                // damping (each retry a factorization).
+                // The step's predicted gain, ½ gᵀδ: below the tolerance
+                // the fit has converged, and a step that fails to improve
+                // on rounding is not retried under more damping (each
+                // retry a factorisation).
                 let tolerance = CONVERGED * s.abs().max(CONVERGED_SCALE);
                 let converged = 0.5 * g.dot(&delta) < tolerance;
                 let mut cand = p.clone();
