@@ -53,6 +53,13 @@
 //! [`TargetRule::MostCuriousAny`] (the paper's literal "highest-curiosity
 //! cell", visited or not), [`TargetRule::Cheapest`] and
 //! [`TargetRule::CuriosityPerCost`] are study options.
+//!
+//! Beyond the paper, `planner.kind` chooses two more planners with the same
+//! steering (candidates, safety, repulsion, look-ahead and carrot):
+//! `"detection"`, always a global target by the detection-limit map
+//! ([`coverage`]), and `"sweep"`, a lawn-mower at `planner.sweep_spacing`
+//! ([`Sweep`], reported as mode `systematic`) and then the detection
+//! planner's targets.
 
 use crate::coverage::{self, CoverageModel, CoverageTarget, MIN_VALUE};
 use crate::global::{self, GlobalOptions, NextBest, TargetRule};
@@ -60,6 +67,7 @@ use crate::local;
 use crate::navigation::{Field, NavGrid};
 use crate::repulsion::repulsion;
 use crate::safety::{self, Candidate};
+use crate::sweep::Sweep;
 use crate::switch::{self, SwitchReason};
 use crate::world::{Command, Decision, Map, Mode, Planner, World};
 use radloc_core::math::{Point, Real};
@@ -150,6 +158,8 @@ pub struct ActivePlanner {
     subgoal_age: usize,
     /// Cells the detection planner gave up reaching.
     blocked: Vec<usize>,
+    /// The sweep planner's lawn-mower, once started.
+    sweep: Option<Sweep>,
     last_mode: Option<Mode>,
     /// Curiosity per free cell, from the last sub-goal choice.
     curiosity: Vec<Real>,
@@ -188,6 +198,7 @@ impl Default for ActivePlanner {
             exhausted: false,
             subgoal_age: 0,
             blocked: Vec::new(),
+            sweep: None,
             last_mode: None,
             curiosity: Vec::new(),
             view: View32::default(),
@@ -374,7 +385,7 @@ impl ActivePlanner {
     fn global_target(&mut self, world: &World<'_>) -> Option<Point> {
         let map = world.map;
         let robot = world.pose.position();
-        if self.kind == PlannerKindParam::Detection {
+        if self.kind != PlannerKindParam::Paper {
             self.coverage_subgoal(world);
             return self.steer_to_subgoal(world);
         }
@@ -434,6 +445,23 @@ impl ActivePlanner {
         Some(steer)
     }
 
+    /// The steering point towards the sweep's point (`goal_point`): the
+    /// look-ahead on the navigation grid, the carrot.
+    fn steer_to_point(&mut self, world: &World<'_>) -> Option<Point> {
+        let robot = world.pose.position();
+        let goal = self.goal_point?;
+        let steer = match self.steering {
+            Steering::Lookahead => self.lookahead_to(world, goal),
+            Steering::NextCell => goal,
+        };
+        let steer = match self.carrot {
+            Some(l) if robot.dist(steer) > l => robot + (steer - robot) * (l / robot.dist(steer)),
+            _ => steer,
+        };
+        self.info.steer = Some(steer);
+        Some(steer)
+    }
+
     /// The look-ahead point towards `goal` (a sub-goal's centre); the
     /// navigation grid is built at the first need, the distance field once
     /// per goal.
@@ -479,15 +507,36 @@ impl Planner for ActivePlanner {
                 self.info.reason = None;
                 Mode::Global
             }
+            PlannerKindParam::Sweep => {
+                self.info.reason = None;
+                let robot = pose.position();
+                let sweep = self.sweep.get_or_insert_with(|| {
+                    let p = &map.planner;
+                    Sweep::new(
+                        &map.region,
+                        p.sweep_spacing,
+                        p.sweep_angle.to_radians(),
+                        robot,
+                    )
+                });
+                match sweep.advance(robot) {
+                    Some(p) => {
+                        self.goal_point = Some(p);
+                        Mode::Systematic
+                    }
+                    None => Mode::Global,
+                }
+            }
         };
         let steer = match mode {
             Mode::Global => self.global_target(world),
-            _ => None,
+            Mode::Systematic => self.steer_to_point(world),
+            Mode::Local => None,
         };
         self.last_mode = Some(mode);
         match mode {
-            Mode::Global => self.stats.global += 1,
-            _ => self.stats.local += 1,
+            Mode::Global | Mode::Systematic => self.stats.global += 1,
+            Mode::Local => self.stats.local += 1,
         }
         let subgoal = if mode == Mode::Global {
             self.subgoal
@@ -515,12 +564,12 @@ impl Planner for ActivePlanner {
         self.points
             .extend(self.candidates.iter().map(|c| c.end.position()));
         match (mode, steer) {
-            (Mode::Global, Some(t)) => {
+            (Mode::Global | Mode::Systematic, Some(t)) => {
                 self.f.clear();
                 self.f.extend(self.points.iter().map(|p| p.dist(t)));
                 local::rescale(&mut self.f, radloc_core::scenario::EntropyScaling::Max);
             }
-            (Mode::Global, None) => {
+            (Mode::Global | Mode::Systematic, None) => {
                 // Every cell visited: only the repulsion counts.
                 self.f.clear();
                 self.f.resize(self.points.len(), 0.0);

@@ -17,6 +17,7 @@ pub mod navigation;
 pub mod repulsion;
 pub mod safety;
 pub mod start;
+pub mod sweep;
 pub mod switch;
 pub mod world;
 

@@ -91,7 +91,7 @@ pub struct StepApart {
 /// for `survey.stop = "detection"` or `planner.kind = "detection"`.
 pub fn uses_detection_map(scenario: &Scenario) -> bool {
     scenario.survey.stop == StopRule::Detection
-        || scenario.planner.kind == radloc_core::scenario::PlannerKindParam::Detection
+        || scenario.planner.kind != radloc_core::scenario::PlannerKindParam::Paper
 }
 
 /// Filter + visit counting + optional planner.

@@ -1,8 +1,8 @@
 //! Hard safety over many seeded active surveys: every recorded position is
 //! free, every step's path (re-sampled here every 1 cm) stays in the free
 //! region, and every run ends by its stop rule, none capped (the paper's
-//! planner with every cell visited; the detection planner with its
-//! detection stop). On the
+//! planner with every cell visited; the detection and sweep planners with
+//! the detection stop). On the
 //! reference site and two harder scenarios (a 2.5 m corridor with a dead
 //! end, a region with many obstacles). A small particle count keeps the
 //! test fast; the planner's rules do not depend on it.
@@ -156,4 +156,45 @@ detection_200! {
     detection_planner_200_medium_field: "medium-field.toml",
     detection_planner_200_large_field: "large-field.toml",
     detection_planner_200_huge_field: "huge-field.toml",
+}
+
+/// The sweep planner (a lawn-mower at `planner.sweep_spacing`, then the
+/// detection planner's targets) with the detection stop.
+const SWEEP: [&str; 2] = ["planner.kind=\"sweep\"", "survey.stop=\"detection\""];
+
+#[test]
+fn sweep_planner_reference_site_200_runs() {
+    check_scenario_with(None, 200, &SWEEP);
+}
+
+#[test]
+fn sweep_planner_corridor() {
+    check_scenario_with(Some("corridor.toml"), 60, &SWEEP);
+}
+
+#[test]
+fn sweep_planner_many_obstacles() {
+    check_scenario_with(Some("many-obstacles.toml"), 40, &SWEEP);
+}
+
+/// The sweep planner on the other scenarios, 200 runs each (by hand:
+/// `cargo test --release -p radloc-sim --test safety -- --ignored
+/// sweep_planner_200 --nocapture`).
+macro_rules! sweep_200 {
+    ($($name:ident: $file:literal,)*) => {$(
+        #[test]
+        #[ignore = "minutes to an hour on 2 cores"]
+        fn $name() {
+            check_scenario_with(Some($file), 200, &SWEEP);
+        }
+    )*};
+}
+
+sweep_200! {
+    sweep_planner_200_corridor: "corridor.toml",
+    sweep_planner_200_many_obstacles: "many-obstacles.toml",
+    sweep_planner_200_yard: "yard.toml",
+    sweep_planner_200_medium_field: "medium-field.toml",
+    sweep_planner_200_large_field: "large-field.toml",
+    sweep_planner_200_huge_field: "huge-field.toml",
 }

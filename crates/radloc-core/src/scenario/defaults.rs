@@ -183,7 +183,7 @@ pub const KEYS: &[TableDoc] = &[
         keys: &[
             (
                 "kind",
-                "\"paper\": the paper's planner (entropy, curiosity, switch); \"detection\": targets by the detection-limit map, no local planner.",
+                "\"paper\": the paper's planner (entropy, curiosity, switch); \"detection\": targets by the detection-limit map, no local planner; \"sweep\": a lawn-mower at sweep_spacing, then the detection planner's targets.",
             ),
             (
                 "switch_threshold",
@@ -227,6 +227,14 @@ pub const KEYS: &[TableDoc] = &[
             (
                 "curiosity_tie",
                 "Relative tolerance of curiosity ties: the cheapest of the tied cells wins; 0: exact ties only.",
+            ),
+            (
+                "sweep_spacing",
+                "Line spacing of the sweep planner's lawn-mower (m; kind = \"sweep\").",
+            ),
+            (
+                "sweep_angle",
+                "Angle of the sweep planner's lines to the x axis (degrees; 90: lines along y).",
             ),
         ],
     },

@@ -169,6 +169,9 @@ pub enum PlannerKindParam {
     /// Global targets by the detection-limit map: the free cell whose
     /// visit lowers the map most per metre of path; no local planner.
     Detection,
+    /// A lawn-mower sweep at `planner.sweep_spacing`, then the detection
+    /// planner's targets for what the sweep left above the target.
+    Sweep,
 }
 
 /// How newborn source intensities are proposed (algorithm.md §3.5 step 5).
@@ -306,6 +309,10 @@ pub struct PlannerParams {
     /// Relative tolerance under which two curiosities count as equal when
     /// the global planner picks its target (0: exact).
     pub curiosity_tie: Real,
+    /// Line spacing (m) of the sweep planner's lawn-mower.
+    pub sweep_spacing: Real,
+    /// Angle (degrees) of the sweep planner's lines to the x axis.
+    pub sweep_angle: Real,
 }
 
 /// A validated scenario.
@@ -527,6 +534,19 @@ fn check_sizes(
             ),
         ));
     }
+    let sweep_lines = h / planner.sweep_spacing;
+    if sweep_lines > limits::MAX_SYSTEMATIC_LINES {
+        return Err((
+            "planner.sweep_spacing",
+            format!(
+                "planner.sweep_spacing = {} m over the region's {} m height makes {} sweep lines, more than the {} allowed",
+                Compact(planner.sweep_spacing),
+                Compact((h * 10.0).round() / 10.0),
+                count(sweep_lines.ceil()),
+                count(limits::MAX_SYSTEMATIC_LINES)
+            ),
+        ));
+    }
     let path = region.free_area() / ls + w;
     let step = survey.speed * dt;
     let samples = path / step;
@@ -741,6 +761,16 @@ impl Scenario {
                 Err(invalid(
                     name,
                     format!("{name} must be non-negative, got {}", Compact(v)),
+                ))
+            }
+        };
+        let finite = |name: &str, v: f64| -> Result<f64, ScenarioError> {
+            if v.is_finite() {
+                Ok(v)
+            } else {
+                Err(invalid(
+                    name,
+                    format!("{name} must be a finite number, got {}", Compact(v)),
                 ))
             }
         };
@@ -1081,10 +1111,13 @@ impl Scenario {
             kind: match p.kind.as_str() {
                 "paper" => PlannerKindParam::Paper,
                 "detection" => PlannerKindParam::Detection,
+                "sweep" => PlannerKindParam::Sweep,
                 o => {
                     return Err(invalid(
                         "planner.kind",
-                        format!("planner.kind must be \"paper\" or \"detection\", got {o:?}"),
+                        format!(
+                            "planner.kind must be \"paper\", \"detection\" or \"sweep\", got {o:?}"
+                        ),
                     ));
                 }
             },
@@ -1129,6 +1162,8 @@ impl Scenario {
                 }
                 t
             },
+            sweep_spacing: positive("planner.sweep_spacing", p.sweep_spacing)?,
+            sweep_angle: finite("planner.sweep_angle", p.sweep_angle)?,
         };
 
         check_sizes(&region, &detector, &robot, &survey, &planner)

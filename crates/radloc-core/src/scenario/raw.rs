@@ -267,7 +267,8 @@ impl Default for RawFilter {
 #[serde(deny_unknown_fields, default)]
 pub struct RawPlanner {
     /// "paper": the paper's active planner (entropy, curiosity, switch);
-    /// "detection": the global target by the detection-limit map.
+    /// "detection": the global target by the detection-limit map;
+    /// "sweep": a lawn-mower at `sweep_spacing`, then the detection targets.
     pub kind: String,
     /// Switch threshold ŵ_thr on the relative mean unnormalised weight.
     pub switch_threshold: f64,
@@ -301,6 +302,11 @@ pub struct RawPlanner {
     /// cells within it of the most curious one are tied, and the cheapest
     /// to reach wins. 0: exact ties only.
     pub curiosity_tie: f64,
+    /// Line spacing (m) of the sweep planner's lawn-mower
+    /// (`kind = "sweep"`).
+    pub sweep_spacing: f64,
+    /// Angle (degrees) of the sweep planner's lines to the x axis.
+    pub sweep_angle: f64,
 }
 
 impl Default for RawPlanner {
@@ -320,6 +326,8 @@ impl Default for RawPlanner {
             carrot: 1.5,
             curiosity_cost: true,
             curiosity_tie: 0.01,
+            sweep_spacing: 2.0,
+            sweep_angle: 90.0,
         }
     }
 }

@@ -1,0 +1,349 @@
+//! The sweep planner's first phase (beyond the paper, `planner.kind =
+//! "sweep"`): a lawn-mower over the region at `planner.sweep_spacing`,
+//! driven by the active robot's own steering, before the detection
+//! planner's targets take over ([`coverage`](crate::coverage)).
+//!
+//! A site-wide detection limit needs a pass within some distance of every
+//! point (about 2 m for 1000 cps at 1 m on the reference site); a
+//! lawn-mower at that spacing gives it along the shortest path, where
+//! greedy targets zig-zag. What the sweep leaves above the target (its
+//! turns, the strips by the boundary, behind obstacles) is then visited
+//! by the detection planner, and the detection stop ends the survey.
+//!
+//! * **The path** is [`systematic_path`] at the sweep spacing with its
+//!   lines at `planner.sweep_angle` to the x axis (the region is rotated,
+//!   the path built and rotated back); it is driven from whichever end is
+//!   nearer to the robot.
+//! * **Following it.** The progress s (arc length) is the nearest point of
+//!   the path to the robot within [`WINDOW`] m ahead of the current s
+//!   (never backwards); the steering point is the path's point [`LEAD`] m
+//!   beyond it. The robot's steering (candidate actions, the safety check,
+//!   the repulsion) is the other planners'.
+//! * **Stalls.** When s has gained less than [`STALL_GAIN`] m over
+//!   [`STALL_DECISIONS`] decisions (the repulsion holds the robot off a
+//!   stretch of the path, or the stretch cannot be reached), s skips
+//!   [`SKIP`] m ahead, so the sweep always ends. While the robot is more
+//!   than [`NEAR`] m from the path's point at s (on its way to the path)
+//!   only every [`FAR_WINDOWS`]-th stalled window skips.
+//! * **The end:** s within [`END`] m of the path's length.
+
+use crate::systematic::systematic_path;
+use radloc_core::Region;
+use radloc_core::math::{Point, Real};
+
+/// How far ahead of the current progress (m of path) the robot's nearest
+/// path point is looked for.
+pub const WINDOW: Real = 1.5;
+
+/// The steering point's lead over the progress (m of path).
+pub const LEAD: Real = 1.0;
+
+/// Decisions over which the progress must gain [`STALL_GAIN`] m.
+pub const STALL_DECISIONS: usize = 12;
+
+/// The progress (m) a stall window must gain.
+pub const STALL_GAIN: Real = 0.2;
+
+/// How far (m of path) a stalled progress skips ahead.
+pub const SKIP: Real = 1.0;
+
+/// The sweep ends when the progress is this close (m) to the path's end.
+pub const END: Real = 0.3;
+
+/// A robot within this distance (m) of the path's point at the progress
+/// is on the path (for the stall rule).
+pub const NEAR: Real = 2.0;
+
+/// Stalled windows, away from the path, per skip.
+pub const FAR_WINDOWS: usize = 4;
+
+fn rotate(p: Point, (c, s): (Real, Real)) -> Point {
+    Point::new(c * p.x - s * p.y, s * p.x + c * p.y)
+}
+
+/// The lawn-mower of `region` at `spacing` with lines at angle `theta`
+/// (rad) to x; None when rotated back it is not free.
+fn path_at(region: &Region, spacing: Real, theta: Real) -> Option<Vec<Point>> {
+    if theta == 0.0 {
+        return Some(systematic_path(region, spacing));
+    }
+    let back = (theta.cos(), theta.sin());
+    let there = (back.0, -back.1);
+    let ring = |r: &[Point]| r.iter().map(|&p| rotate(p, there)).collect::<Vec<_>>();
+    let obstacles: Vec<Vec<Point>> = region.obstacles().iter().map(|o| ring(o)).collect();
+    let rotated = Region::new(&ring(region.boundary()), &obstacles).ok()?;
+    let path: Vec<Point> = systematic_path(&rotated, spacing)
+        .into_iter()
+        .map(|p| rotate(p, back))
+        .collect();
+    region.path_is_free(&path).then_some(path)
+}
+
+/// The lawn-mower of `region` at `spacing` (m) with its lines at `angle`
+/// (rad) to the x axis; the x-axis one ([`systematic_path`]) when the
+/// rotated path is not free (round-off).
+pub fn sweep_path(region: &Region, spacing: Real, angle: Real) -> Vec<Point> {
+    path_at(region, spacing, angle).unwrap_or_else(|| systematic_path(region, spacing))
+}
+
+/// A lawn-mower path being followed.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    path: Vec<Point>,
+    /// Arc length at each vertex of `path`.
+    cum: Vec<Real>,
+    s: Real,
+    /// Progress at the start of the current stall window.
+    window_start: Real,
+    window_age: usize,
+    far_stalls: usize,
+    skips: usize,
+}
+
+impl Sweep {
+    /// The lawn-mower of `region` at `spacing` (m), its lines at `angle`
+    /// (rad) to x, oriented to start at the end nearer to `robot`. An
+    /// empty path makes a finished sweep.
+    pub fn new(region: &Region, spacing: Real, angle: Real, robot: Point) -> Self {
+        let mut path = sweep_path(region, spacing, angle);
+        if let (Some(a), Some(b)) = (path.first(), path.last())
+            && robot.dist2(*b) < robot.dist2(*a)
+        {
+            path.reverse();
+        }
+        Self::along(path)
+    }
+
+    /// A sweep along `path` as given.
+    pub fn along(path: Vec<Point>) -> Self {
+        let mut cum = Vec::with_capacity(path.len());
+        let mut acc = 0.0;
+        for (k, p) in path.iter().enumerate() {
+            if k > 0 {
+                acc += path[k - 1].dist(*p);
+            }
+            cum.push(acc);
+        }
+        Self {
+            path,
+            cum,
+            s: 0.0,
+            window_start: 0.0,
+            window_age: 0,
+            far_stalls: 0,
+            skips: 0,
+        }
+    }
+
+    /// The path's length (m).
+    pub fn length(&self) -> Real {
+        self.cum.last().copied().unwrap_or(0.0)
+    }
+
+    /// The progress along the path (m).
+    pub fn progress(&self) -> Real {
+        self.s
+    }
+
+    /// How often a stall made the progress skip ahead.
+    pub fn skips(&self) -> usize {
+        self.skips
+    }
+
+    /// True once the path has been followed to its end.
+    pub fn finished(&self) -> bool {
+        self.path.len() < 2 || self.s >= self.length() - END
+    }
+
+    /// The point of the path at arc length `s` (clamped to the path).
+    pub fn point_at(&self, s: Real) -> Point {
+        match self.path.len() {
+            0 => return Point::new(0.0, 0.0),
+            1 => return self.path[0],
+            _ => {}
+        }
+        let s = s.clamp(0.0, self.length());
+        // The segment k..k+1 with cum[k] <= s.
+        let k = self.cum.partition_point(|&c| c <= s).saturating_sub(1);
+        let k = k.min(self.path.len() - 2);
+        let (a, b) = (self.path[k], self.path[k + 1]);
+        let len = self.cum[k + 1] - self.cum[k];
+        if len <= 0.0 {
+            return a;
+        }
+        let t = ((s - self.cum[k]) / len).clamp(0.0, 1.0);
+        a + (b - a) * t
+    }
+
+    /// Updates the progress from the robot's position and returns the
+    /// steering point, or None when the sweep is finished.
+    pub fn advance(&mut self, robot: Point) -> Option<Point> {
+        if self.finished() {
+            return None;
+        }
+        let hi = (self.s + WINDOW).min(self.length());
+        let mut best = (Real::INFINITY, self.s);
+        let first = self.cum.partition_point(|&c| c <= self.s).saturating_sub(1);
+        for k in first..self.path.len() - 1 {
+            if self.cum[k] > hi {
+                break;
+            }
+            let (a, b) = (self.path[k], self.path[k + 1]);
+            let len = self.cum[k + 1] - self.cum[k];
+            let t = if len > 0.0 {
+                {
+                    let (u, v) = (robot - a, b - a);
+                    ((u.x * v.x + u.y * v.y) / (len * len)).clamp(0.0, 1.0)
+                }
+            } else {
+                0.0
+            };
+            let at = (self.cum[k] + t * len).clamp(self.s, hi);
+            let d = robot.dist2(self.point_at(at));
+            if d < best.0 {
+                best = (d, at);
+            }
+        }
+        self.s = self.s.max(best.1);
+        self.window_age += 1;
+        if self.window_age >= STALL_DECISIONS {
+            if self.s - self.window_start < STALL_GAIN {
+                let far = robot.dist(self.point_at(self.s)) > NEAR;
+                self.far_stalls = if far { self.far_stalls + 1 } else { 0 };
+                if !far || self.far_stalls >= FAR_WINDOWS {
+                    self.s += SKIP;
+                    self.skips += 1;
+                    self.far_stalls = 0;
+                }
+            }
+            self.window_start = self.s;
+            self.window_age = 0;
+        }
+        if self.finished() {
+            return None;
+        }
+        Some(self.point_at(self.s + LEAD))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn l_path() -> Sweep {
+        // (0,0) → (4,0) → (4,2): 6 m.
+        Sweep::along(vec![
+            Point::new(0.0, 0.0),
+            Point::new(4.0, 0.0),
+            Point::new(4.0, 2.0),
+        ])
+    }
+
+    #[test]
+    fn points_along_the_path() {
+        let s = l_path();
+        assert_eq!(s.length(), 6.0);
+        assert_eq!(s.point_at(1.5), Point::new(1.5, 0.0));
+        assert_eq!(s.point_at(5.0), Point::new(4.0, 1.0));
+        assert_eq!(s.point_at(-1.0), Point::new(0.0, 0.0));
+        assert_eq!(s.point_at(9.0), Point::new(4.0, 2.0));
+    }
+
+    #[test]
+    fn progress_follows_the_robot_within_the_window() {
+        let mut s = l_path();
+        // 0.2 m off the first segment at x = 1: progress 1, lead 1 m.
+        assert_eq!(s.advance(Point::new(1.0, 0.2)), Some(Point::new(2.0, 0.0)));
+        assert_eq!(s.progress(), 1.0);
+        // Far ahead along the path: the window (1.5 m) caps the progress.
+        s.advance(Point::new(4.0, 1.5));
+        assert_eq!(s.progress(), 2.5);
+        // Backwards: the progress stays.
+        s.advance(Point::new(0.0, 0.0));
+        assert_eq!(s.progress(), 2.5);
+    }
+
+    #[test]
+    fn a_stall_skips_ahead_and_the_sweep_ends() {
+        let mut s = l_path();
+        let mut steps = 0;
+        // The robot held 0.7 m off the path beside (behind) its progress.
+        while s
+            .advance(s.point_at(s.progress()) + Point::new(-0.5, -0.5))
+            .is_some()
+        {
+            steps += 1;
+            assert!(steps < 1000, "the sweep must end");
+        }
+        // Near the path's start: 6 m, minus the end allowance, skipped 1 m
+        // per stalled window.
+        assert_eq!(s.skips(), 6);
+        assert_eq!(steps, 6 * STALL_DECISIONS - 1);
+        assert!(s.finished());
+        // Far from it: one skip per FAR_WINDOWS stalled windows.
+        let mut s = l_path();
+        let mut steps = 0;
+        while s.advance(Point::new(-10.0, 0.0)).is_some() {
+            steps += 1;
+            assert!(steps < 10_000, "the sweep must end");
+        }
+        assert_eq!(s.skips(), 6);
+        assert_eq!(steps, 6 * FAR_WINDOWS * STALL_DECISIONS - 1);
+    }
+
+    #[test]
+    fn starts_at_the_nearer_end() {
+        let r = Region::new(
+            &[
+                Point::new(0.0, 0.0),
+                Point::new(10.0, 0.0),
+                Point::new(10.0, 6.0),
+                Point::new(0.0, 6.0),
+            ],
+            &[],
+        )
+        .unwrap();
+        let a = Sweep::new(&r, 2.0, 0.0, Point::new(0.0, 0.0));
+        let b = Sweep::new(&r, 2.0, 0.0, Point::new(10.0, 6.0));
+        assert!(a.length() > 20.0);
+        assert!((a.length() - b.length()).abs() < 1e-9);
+        assert!(a.point_at(0.0).dist(Point::new(0.0, 0.0)) < 2.0);
+        assert!(b.point_at(0.0).dist(Point::new(10.0, 6.0)) < 3.0);
+    }
+
+    #[test]
+    fn lines_at_an_angle() {
+        let r = Region::new(
+            &[
+                Point::new(0.0, 0.0),
+                Point::new(10.0, 0.0),
+                Point::new(10.0, 6.0),
+                Point::new(0.0, 6.0),
+            ],
+            &[],
+        )
+        .unwrap();
+        assert_eq!(sweep_path(&r, 2.0, 0.0), systematic_path(&r, 2.0));
+        // Lines along y, 2 m apart across the 10 m: 5 lines of 4 m (1 m
+        // from the boundary), joined along the shrunk boundary.
+        let p = sweep_path(&r, 2.0, std::f64::consts::FRAC_PI_2);
+        assert!(r.path_is_free(&p));
+        let mut vertical: Vec<Real> = p
+            .windows(2)
+            .filter(|w| (w[0].x - w[1].x).abs() < 1e-9 && (w[0].y - w[1].y).abs() > 3.9)
+            .map(|w| w[0].x)
+            .collect();
+        assert_eq!(vertical.len(), 5, "{p:?}");
+        vertical.sort_by(|a, b| a.total_cmp(b));
+        for (k, x) in vertical.iter().enumerate() {
+            assert!((x - (1.0 + 2.0 * k as Real)).abs() < 1e-9, "{vertical:?}");
+        }
+    }
+
+    #[test]
+    fn an_empty_path_is_finished() {
+        let mut s = Sweep::along(Vec::new());
+        assert!(s.finished());
+        assert_eq!(s.advance(Point::new(0.0, 0.0)), None);
+    }
+}
