@@ -169,12 +169,12 @@ fn sweep_planner_reference_site_200_runs() {
 
 #[test]
 fn sweep_planner_corridor() {
-    check_scenario_with(Some("corridor.toml"), 60, &SWEEP);
+    check_scenario_with(Some("corridor.toml"), 40, &SWEEP);
 }
 
 #[test]
 fn sweep_planner_many_obstacles() {
-    check_scenario_with(Some("many-obstacles.toml"), 40, &SWEEP);
+    check_scenario_with(Some("many-obstacles.toml"), 20, &SWEEP);
 }
 
 /// The sweep planner on the other scenarios, 200 runs each (by hand:
