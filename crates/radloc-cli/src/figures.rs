@@ -66,8 +66,8 @@ pub enum SnapshotLayer {
     #[default]
     Rate,
     /// The detection limit (cps at 1 m) of the measurements taken so far:
-    /// the survey's own map when it keeps one (`survey.stop` or
-    /// `planner.kind` = "detection"), else the map of the measurements so
+    /// the survey's own map when it keeps one (`survey.stop` = "detection",
+    /// or `planner.kind` = "detection" or "sweep"), else the map of the measurements so
     /// far under the estimate of that iteration.
     Detection,
 }

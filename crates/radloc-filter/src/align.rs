@@ -129,6 +129,104 @@ pub fn match_sources(src: &[(Real, Real)], reference: &[(Real, Real)], out: &mut
     }
 }
 
+/// [`match_sources`] of the consecutive particles `lo..hi` (all with `K`
+/// sources, 2 ≤ K ≤ [`EXHAUSTIVE_MAX`]) to `target`, four particles at a
+/// time: `out[(i − lo)·K + slot]`. Each lane makes the same operations as
+/// the scalar match (the costs dx·dx + dy·dy, the permutation totals added
+/// slot by slot, the first permutation of least total kept), so the
+/// result is the same bit for bit.
+fn match_run<const K: usize>(
+    ps: &ParticleSet,
+    lo: usize,
+    hi: usize,
+    target: &[(Real, Real)],
+    out: &mut [u8],
+) {
+    use wide::f64x4;
+    debug_assert!((2..=EXHAUSTIVE_MAX).contains(&K));
+    debug_assert_eq!(target.len(), K);
+    debug_assert_eq!(out.len(), (hi - lo) * K);
+    let perms = permutations(K);
+    let n = ps.len();
+    let load = |v: &[Real], at: usize| f64x4::from([v[at], v[at + 1], v[at + 2], v[at + 3]]);
+    let tx: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].0));
+    let ty: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].1));
+    let mut i = lo;
+    while i + 4 <= hi {
+        // c[slot][a]: source a of each lane to target slot.
+        let mut c = [[f64x4::ZERO; K]; K];
+        for a in 0..K {
+            let x = load(&ps.sx, a * n + i);
+            let y = load(&ps.sy, a * n + i);
+            for slot in 0..K {
+                let dx = x - tx[slot];
+                let dy = y - ty[slot];
+                c[slot][a] = dx * dx + dy * dy;
+            }
+        }
+        let mut best = f64x4::splat(Real::INFINITY);
+        let mut best_p = f64x4::ZERO;
+        for (pk, p) in perms.iter().enumerate() {
+            let mut total = c[0][p[0] as usize];
+            for slot in 1..K {
+                total += c[slot][p[slot] as usize];
+            }
+            let better = total.simd_lt(best);
+            best = better.select(total, best);
+            best_p = better.select(f64x4::splat(pk as Real), best_p);
+        }
+        for (lane, &pk) in best_p.to_array().iter().enumerate() {
+            let m = i + lane - lo;
+            out[m * K..(m + 1) * K].copy_from_slice(&perms[pk as usize][..K]);
+        }
+        i += 4;
+    }
+    let mut src = [(0.0, 0.0); K];
+    let mut o = [0usize; K];
+    for i in i..hi {
+        for (j, s) in src.iter_mut().enumerate() {
+            *s = (ps.sx[j * n + i], ps.sy[j * n + i]);
+        }
+        match_sources(&src, target, &mut o);
+        let m = i - lo;
+        for (p, &v) in out[m * K..(m + 1) * K].iter_mut().zip(&o) {
+            *p = v as u8;
+        }
+    }
+}
+
+/// [`match_run`] for a run of `k` sources, any k ≥ 2 (scalar above
+/// [`EXHAUSTIVE_MAX`]).
+fn match_run_any(
+    ps: &ParticleSet,
+    k: usize,
+    lo: usize,
+    hi: usize,
+    target: &[(Real, Real)],
+    out: &mut [u8],
+) {
+    match k {
+        2 => match_run::<2>(ps, lo, hi, target, out),
+        3 => match_run::<3>(ps, lo, hi, target, out),
+        4 => match_run::<4>(ps, lo, hi, target, out),
+        _ => {
+            let mut src = vec![(0.0, 0.0); k];
+            let mut o = vec![0usize; k];
+            for i in lo..hi {
+                for (j, s) in src.iter_mut().enumerate() {
+                    let q = ps.source(i, j);
+                    *s = (q.x, q.y);
+                }
+                match_sources(&src, target, &mut o);
+                let m = i - lo;
+                for (p, &v) in out[m * k..(m + 1) * k].iter_mut().zip(&o) {
+                    *p = v as u8;
+                }
+            }
+        }
+    }
+}
+
 /// [`match_sources`] for 2 ≤ k ≤ [`EXHAUSTIVE_MAX`] (the same `out`), also
 /// returning the best permutation's total cost and the next best's.
 fn match_exhaustive(
@@ -364,15 +462,20 @@ fn align_core(
         let target = positions(ps, reference, k);
         cache.perm.clear();
         cache.perm.resize(ps.len() * k, 0);
-        for i in (0..ps.len()).filter(|&i| ps.count(i) == k) {
-            for (j, s) in src.iter_mut().enumerate() {
-                let q = ps.source(i, j);
-                *s = (q.x, q.y);
+        // Runs of consecutive particles with k sources (the set is sorted
+        // by count after every resampling).
+        let counts = ps.counts();
+        let mut i = 0;
+        while i < counts.len() {
+            if counts[i] as usize != k {
+                i += 1;
+                continue;
             }
-            match_sources(&src, &target, &mut out);
-            for (slot, &o) in out.iter().enumerate() {
-                cache.perm[i * k + slot] = o as u8;
+            let lo = i;
+            while i < counts.len() && counts[i] as usize == k {
+                i += 1;
             }
+            match_run_any(ps, k, lo, i, &target, &mut cache.perm[lo * k..i * k]);
         }
         cache.key = Some(key);
     }
@@ -405,12 +508,23 @@ fn align_core(
         }
     };
     if !(keep_pass2 && k <= EXHAUSTIVE_MAX) {
-        for (m, &i) in members.iter().enumerate() {
-            gather(i, &mut src);
-            match_sources(&src, &target, &mut out);
-            for (p, &o) in perm[m * k..(m + 1) * k].iter_mut().zip(&out) {
-                *p = o as u8;
+        // Runs of members that are consecutive particles.
+        let mut m = 0;
+        while m < members.len() {
+            let lo = m;
+            m += 1;
+            while m < members.len() && members[m] == members[m - 1] + 1 {
+                m += 1;
             }
+            let first = members[lo];
+            match_run_any(
+                ps,
+                k,
+                first,
+                first + (m - lo),
+                &target,
+                &mut perm[lo * k..m * k],
+            );
         }
         return k;
     }
@@ -673,6 +787,55 @@ mod tests {
         let mut out = [0; 3];
         match_sources(&src, &reference, &mut out);
         assert_eq!(out, [1, 2, 0]);
+    }
+
+    #[test]
+    fn four_wide_matches_are_the_scalar_ones() {
+        use radloc_core::rng::{Stream, stream_rng};
+        use rand::RngExt;
+        let mut rng = stream_rng(7, 0, Stream::Detector);
+        for k in 2..=EXHAUSTIVE_MAX {
+            // 23 particles (not a multiple of four), positions on a coarse
+            // grid so that exact ties between permutations occur.
+            let n = 23;
+            let mut ps = ParticleSet::zeros(n, k);
+            for i in 0..n {
+                let src: Vec<Source> = (0..k)
+                    .map(|_| Source {
+                        x: rng.random_range(0..4) as f64 * 0.5,
+                        y: rng.random_range(0..4) as f64 * 0.5,
+                        intensity: 1.0,
+                    })
+                    .collect();
+                ps.set_particle(i, 500.0, &src);
+            }
+            let target: Vec<(Real, Real)> = (0..k)
+                .map(|j| (0.25 + 0.5 * j as f64, 0.75 - 0.25 * j as f64))
+                .collect();
+            let (lo, hi) = (1, n);
+            let mut wide = vec![0u8; (hi - lo) * k];
+            match_run_any(&ps, k, lo, hi, &target, &mut wide);
+            let mut ties = 0;
+            for i in lo..hi {
+                let src: Vec<(Real, Real)> = (0..k)
+                    .map(|j| (ps.source(i, j).x, ps.source(i, j).y))
+                    .collect();
+                let mut out = vec![0usize; k];
+                match_sources(&src, &target, &mut out);
+                let got: Vec<usize> = wide[(i - lo) * k..(i - lo + 1) * k]
+                    .iter()
+                    .map(|&v| usize::from(v))
+                    .collect();
+                assert_eq!(got, out, "k = {k}, particle {i}");
+                if k > 2 {
+                    let (best, second) = match_exhaustive(&src, &target, &mut out);
+                    ties += usize::from(best == second);
+                }
+            }
+            if k > 2 {
+                assert!(ties > 0, "k = {k}: the test must hold ties");
+            }
+        }
     }
 
     #[test]

@@ -30,7 +30,7 @@
 //!
 //! `detection_limit` ([`DetectionLimit`]) is there only when the session
 //! keeps the in-survey detection-limit map (`survey.stop = "detection"` or
-//! `planner.kind = "detection"`); otherwise the field is left out and the
+//! `planner.kind = "detection"` or `"sweep"`); otherwise the field is left out and the
 //! replies are those of a session without it.
 
 use radloc_core::math::Real;
