@@ -356,6 +356,8 @@ pub struct ReferenceMatch {
     pub pass2_diameter: Vec<Real>,
     /// A buffer for the permutations of [`moments_cached`].
     pub scratch: Vec<u8>,
+    /// A buffer for the members' aligned values in [`moments_cached`].
+    pub values: Vec<Real>,
 }
 
 /// A pass-2 match made against the anchor still holds for a mean that
@@ -418,10 +420,10 @@ pub fn moments_cached(
     let wsum: Real = weights.iter().sum();
     let inv = if wsum > 0.0 { 1.0 / wsum } else { 0.0 };
     let m = match k {
-        1 => moments_u8::<1>(ps, members, &perm, weights, inv),
-        2 => moments_u8::<2>(ps, members, &perm, weights, inv),
-        3 => moments_u8::<3>(ps, members, &perm, weights, inv),
-        4 => moments_u8::<4>(ps, members, &perm, weights, inv),
+        1 => moments_u8::<1>(ps, members, &perm, weights, inv, &mut cache.values),
+        2 => moments_u8::<2>(ps, members, &perm, weights, inv, &mut cache.values),
+        3 => moments_u8::<3>(ps, members, &perm, weights, inv, &mut cache.values),
+        4 => moments_u8::<4>(ps, members, &perm, weights, inv, &mut cache.values),
         _ => moments(
             ps,
             &Alignment {
@@ -645,37 +647,58 @@ fn mean_positions_u8<const K: usize>(
     mean
 }
 
-/// [`moments_of`] with the permutations of `perm` (by member).
+/// [`moments_of`] with the permutations of `perm` (by member). The first
+/// pass copies each member's background and aligned sources into `values`
+/// (1 + 3K numbers a member), which the second reads in order: the same
+/// sums in the same order, one gather instead of two.
 fn moments_u8<const K: usize>(
     ps: &ParticleSet,
     members: &[usize],
     perm: &[u8],
     weights: &[Real],
     inv: Real,
+    values: &mut Vec<Real>,
 ) -> Moments {
+    let stride = 1 + 3 * K;
+    // Kept between calls, grown when needed: every entry used is written
+    // below before it is read.
+    let need = members.len() * stride;
+    if values.len() < need {
+        values.resize(need, 0.0);
+    }
+    let values = &mut values[..need];
     let mut bg_m = 0.0;
     let mut mean = [(0.0, 0.0, 0.0); K];
-    for ((&i, pm), &wm) in members.iter().zip(perm.chunks_exact(K)).zip(weights) {
+    for (((&i, pm), &wm), v) in members
+        .iter()
+        .zip(perm.chunks_exact(K))
+        .zip(weights)
+        .zip(values.chunks_exact_mut(stride))
+    {
         let w = wm * inv;
-        bg_m += w * ps.background(i);
-        for (e, &j) in mean.iter_mut().zip(pm) {
+        let b = ps.background(i);
+        bg_m += w * b;
+        v[0] = b;
+        for ((e, &j), o) in mean.iter_mut().zip(pm).zip(v[1..].chunks_exact_mut(3)) {
             let s = ps.source(i, j as usize);
             e.0 += w * s.x;
             e.1 += w * s.y;
             e.2 += w * s.intensity;
+            o[0] = s.x;
+            o[1] = s.y;
+            o[2] = s.intensity;
         }
     }
     let mut bg_v = 0.0;
     let mut var = [(0.0, 0.0, 0.0); K];
-    for ((&i, pm), &wm) in members.iter().zip(perm.chunks_exact(K)).zip(weights) {
+    for (v, &wm) in values.chunks_exact(stride).zip(weights) {
         let w = wm * inv;
-        let d = ps.background(i) - bg_m;
+        let d = v[0] - bg_m;
         bg_v += w * d * d;
-        for ((e, &j), &(mx, my, ml)) in var.iter_mut().zip(pm).zip(&mean) {
-            let s = ps.source(i, j as usize);
-            e.0 += w * (s.x - mx) * (s.x - mx);
-            e.1 += w * (s.y - my) * (s.y - my);
-            e.2 += w * (s.intensity - ml) * (s.intensity - ml);
+        for ((e, s), &(mx, my, ml)) in var.iter_mut().zip(v[1..].chunks_exact(3)).zip(&mean) {
+            e.0 += w * (s[0] - mx) * (s[0] - mx);
+            e.1 += w * (s[1] - my) * (s[1] - my);
+            e.2 += w * (s[2] - ml) * (s[2] - ml);
         }
     }
     Moments {
