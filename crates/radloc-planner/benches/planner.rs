@@ -203,6 +203,45 @@ fn bench(c: &mut Criterion) {
                 )
             },
         );
+        // The sweep planner, the robot at the start of its lawn-mower: its
+        // first decision builds the path; the later ones follow it.
+        let mut sweep =
+            ActivePlanner::new().with_kind(radloc_core::scenario::PlannerKindParam::Sweep);
+        sweep.prepare(&dmap);
+        let start = radloc_planner::sweep::sweep_path(
+            &site.region,
+            dmap.planner.sweep_spacing,
+            dmap.planner.sweep_angle.to_radians(),
+        )[0];
+        let ws = World {
+            pose: Pose {
+                x: start.x,
+                y: start.y,
+                heading: 0.0,
+            },
+            ..w
+        };
+        c.bench_function(
+            &format!("decision, sweep planner, first (builds the path), {name} ({cells} cells)"),
+            |b| {
+                b.iter_batched(
+                    || sweep.clone(),
+                    |mut p| black_box(p.decide(black_box(&ws))),
+                    BatchSize::SmallInput,
+                )
+            },
+        );
+        assert_eq!(sweep.decide(&ws).mode, Mode::Systematic);
+        c.bench_function(
+            &format!("decision, sweep planner, on the path, {name} ({cells} cells)"),
+            |b| {
+                b.iter_batched(
+                    || sweep.clone(),
+                    |mut p| black_box(p.decide(black_box(&ws))),
+                    BatchSize::SmallInput,
+                )
+            },
+        );
         let mut paper = ActivePlanner::new();
         paper.prepare(&dmap);
         let mut seen = Visits::new(dmap.cells.len(), dmap.survey.min_samples_per_cell);
