@@ -181,15 +181,30 @@ fn match_run<const K: usize>(
         }
         i += 4;
     }
-    let mut src = [(0.0, 0.0); K];
-    let mut o = [0usize; K];
-    for i in i..hi {
+    // The last few, one at a time.
+    match_scalar(ps, K, i, hi, target, &mut out[(i - lo) * K..]);
+}
+
+/// [`match_sources`] of the particles `lo..hi` (all with `k` sources) to
+/// `target`, one at a time: `out[(i − lo)·k + slot]`.
+fn match_scalar(
+    ps: &ParticleSet,
+    k: usize,
+    lo: usize,
+    hi: usize,
+    target: &[(Real, Real)],
+    out: &mut [u8],
+) {
+    let mut src = vec![(0.0, 0.0); k];
+    let mut o = vec![0usize; k];
+    for i in lo..hi {
         for (j, s) in src.iter_mut().enumerate() {
-            *s = (ps.sx[j * n + i], ps.sy[j * n + i]);
+            let q = ps.source(i, j);
+            *s = (q.x, q.y);
         }
         match_sources(&src, target, &mut o);
         let m = i - lo;
-        for (p, &v) in out[m * K..(m + 1) * K].iter_mut().zip(&o) {
+        for (p, &v) in out[m * k..(m + 1) * k].iter_mut().zip(&o) {
             *p = v as u8;
         }
     }
@@ -209,21 +224,7 @@ fn match_run_any(
         2 => match_run::<2>(ps, lo, hi, target, out),
         3 => match_run::<3>(ps, lo, hi, target, out),
         4 => match_run::<4>(ps, lo, hi, target, out),
-        _ => {
-            let mut src = vec![(0.0, 0.0); k];
-            let mut o = vec![0usize; k];
-            for i in lo..hi {
-                for (j, s) in src.iter_mut().enumerate() {
-                    let q = ps.source(i, j);
-                    *s = (q.x, q.y);
-                }
-                match_sources(&src, target, &mut o);
-                let m = i - lo;
-                for (p, &v) in out[m * k..(m + 1) * k].iter_mut().zip(&o) {
-                    *p = v as u8;
-                }
-            }
-        }
+        _ => match_scalar(ps, k, lo, hi, target, out),
     }
 }
 

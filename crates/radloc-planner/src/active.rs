@@ -437,12 +437,18 @@ impl ActivePlanner {
             (Steering::Lookahead, Some(p)) => self.lookahead_to(world, p),
             (Steering::Lookahead, None) => self.lookahead_to(world, map.cells.centres()[g]),
         };
+        Some(self.pull_in(robot, steer))
+    }
+
+    /// The steering point `steer` pulled in to the carrot's distance from
+    /// `robot` (along the segment to it), recorded for observers.
+    fn pull_in(&mut self, robot: Point, steer: Point) -> Point {
         let steer = match self.carrot {
             Some(l) if robot.dist(steer) > l => robot + (steer - robot) * (l / robot.dist(steer)),
             _ => steer,
         };
         self.info.steer = Some(steer);
-        Some(steer)
+        steer
     }
 
     /// The steering point towards the sweep's point (`goal_point`): the
@@ -454,12 +460,7 @@ impl ActivePlanner {
             Steering::Lookahead => self.lookahead_to(world, goal),
             Steering::NextCell => goal,
         };
-        let steer = match self.carrot {
-            Some(l) if robot.dist(steer) > l => robot + (steer - robot) * (l / robot.dist(steer)),
-            _ => steer,
-        };
-        self.info.steer = Some(steer);
-        Some(steer)
+        Some(self.pull_in(robot, steer))
     }
 
     /// The look-ahead point towards `goal` (a sub-goal's centre); the

@@ -191,10 +191,8 @@ impl Sweep {
             let (a, b) = (self.path[k], self.path[k + 1]);
             let len = self.cum[k + 1] - self.cum[k];
             let t = if len > 0.0 {
-                {
-                    let (u, v) = (robot - a, b - a);
-                    ((u.x * v.x + u.y * v.y) / (len * len)).clamp(0.0, 1.0)
-                }
+                let (u, v) = (robot - a, b - a);
+                ((u.x * v.x + u.y * v.y) / (len * len)).clamp(0.0, 1.0)
             } else {
                 0.0
             };
@@ -291,18 +289,15 @@ mod tests {
         assert_eq!(steps, 6 * FAR_WINDOWS * STALL_DECISIONS - 1);
     }
 
+    fn rectangle_10_by_6() -> Region {
+        let corners = [(0.0, 0.0), (10.0, 0.0), (10.0, 6.0), (0.0, 6.0)];
+        let ring: Vec<Point> = corners.iter().map(|&(x, y)| Point::new(x, y)).collect();
+        Region::new(&ring, &[]).unwrap()
+    }
+
     #[test]
     fn starts_at_the_nearer_end() {
-        let r = Region::new(
-            &[
-                Point::new(0.0, 0.0),
-                Point::new(10.0, 0.0),
-                Point::new(10.0, 6.0),
-                Point::new(0.0, 6.0),
-            ],
-            &[],
-        )
-        .unwrap();
+        let r = rectangle_10_by_6();
         let a = Sweep::new(&r, 2.0, 0.0, Point::new(0.0, 0.0));
         let b = Sweep::new(&r, 2.0, 0.0, Point::new(10.0, 6.0));
         assert!(a.length() > 20.0);
@@ -313,16 +308,7 @@ mod tests {
 
     #[test]
     fn lines_at_an_angle() {
-        let r = Region::new(
-            &[
-                Point::new(0.0, 0.0),
-                Point::new(10.0, 0.0),
-                Point::new(10.0, 6.0),
-                Point::new(0.0, 6.0),
-            ],
-            &[],
-        )
-        .unwrap();
+        let r = rectangle_10_by_6();
         assert_eq!(sweep_path(&r, 2.0, 0.0), systematic_path(&r, 2.0));
         // Lines along y, 2 m apart across the 10 m: 5 lines of 4 m (1 m
         // from the boundary), joined along the shrunk boundary.

@@ -136,20 +136,21 @@ fn detection_planner_many_obstacles() {
     check_scenario_with(Some("many-obstacles.toml"), 60, &DETECTION);
 }
 
-/// The detection planner on the other scenarios of `scenarios/`, 200 runs
+/// A planner (`$sets`) on the other scenarios of `scenarios/`, 200 runs
 /// each (by hand: `cargo test --release -p radloc-sim --test safety --
-/// --ignored detection_planner_200 --nocapture`).
-macro_rules! detection_200 {
-    ($($name:ident: $file:literal,)*) => {$(
+/// --ignored detection_planner_200 --nocapture`, or `sweep_planner_200`).
+macro_rules! planner_200 {
+    ($sets:expr; $($name:ident: $file:literal,)*) => {$(
         #[test]
         #[ignore = "minutes to an hour on 2 cores"]
         fn $name() {
-            check_scenario_with(Some($file), 200, &DETECTION);
+            check_scenario_with(Some($file), 200, &$sets);
         }
     )*};
 }
 
-detection_200! {
+planner_200! {
+    DETECTION;
     detection_planner_200_corridor: "corridor.toml",
     detection_planner_200_many_obstacles: "many-obstacles.toml",
     detection_planner_200_yard: "yard.toml",
@@ -177,20 +178,8 @@ fn sweep_planner_many_obstacles() {
     check_scenario_with(Some("many-obstacles.toml"), 20, &SWEEP);
 }
 
-/// The sweep planner on the other scenarios, 200 runs each (by hand:
-/// `cargo test --release -p radloc-sim --test safety -- --ignored
-/// sweep_planner_200 --nocapture`).
-macro_rules! sweep_200 {
-    ($($name:ident: $file:literal,)*) => {$(
-        #[test]
-        #[ignore = "minutes to an hour on 2 cores"]
-        fn $name() {
-            check_scenario_with(Some($file), 200, &SWEEP);
-        }
-    )*};
-}
-
-sweep_200! {
+planner_200! {
+    SWEEP;
     sweep_planner_200_corridor: "corridor.toml",
     sweep_planner_200_many_obstacles: "many-obstacles.toml",
     sweep_planner_200_yard: "yard.toml",

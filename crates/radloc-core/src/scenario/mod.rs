@@ -520,33 +520,34 @@ fn check_sizes(
         }
     }
 
+    // Lines `spacing` apart across `extent` (m): at most the allowed number.
+    let lines_fit = |key: &'static str, what: &str, spacing: Real, extent: Real, across: &str| {
+        let lines = extent / spacing;
+        if lines > limits::MAX_SYSTEMATIC_LINES {
+            return Err((
+                key,
+                format!(
+                    "{key} = {} m over the region's {} m {across} makes {} {what} lines, more than the {} allowed",
+                    Compact(spacing),
+                    Compact((extent * 10.0).round() / 10.0),
+                    count(lines.ceil()),
+                    count(limits::MAX_SYSTEMATIC_LINES)
+                ),
+            ));
+        }
+        Ok(())
+    };
     let ls = survey.line_spacing;
-    let lines = h / ls;
-    if lines > limits::MAX_SYSTEMATIC_LINES {
-        return Err((
-            "survey.line_spacing",
-            format!(
-                "survey.line_spacing = {} m over the region's {} m height makes {} systematic lines, more than the {} allowed",
-                Compact(ls),
-                Compact((h * 10.0).round() / 10.0),
-                count(lines.ceil()),
-                count(limits::MAX_SYSTEMATIC_LINES)
-            ),
-        ));
-    }
-    let sweep_lines = h / planner.sweep_spacing;
-    if sweep_lines > limits::MAX_SYSTEMATIC_LINES {
-        return Err((
-            "planner.sweep_spacing",
-            format!(
-                "planner.sweep_spacing = {} m over the region's {} m height makes {} sweep lines, more than the {} allowed",
-                Compact(planner.sweep_spacing),
-                Compact((h * 10.0).round() / 10.0),
-                count(sweep_lines.ceil()),
-                count(limits::MAX_SYSTEMATIC_LINES)
-            ),
-        ));
-    }
+    lines_fit("survey.line_spacing", "systematic", ls, h, "height")?;
+    // The sweep's lines may run at any angle: across the bounding box's
+    // diagonal at most.
+    lines_fit(
+        "planner.sweep_spacing",
+        "sweep",
+        planner.sweep_spacing,
+        w.hypot(h),
+        "diagonal",
+    )?;
     let path = region.free_area() / ls + w;
     let step = survey.speed * dt;
     let samples = path / step;
