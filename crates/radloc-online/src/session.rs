@@ -401,6 +401,8 @@ impl Session {
             last.as_ref(),
             &mut scores,
             false,
+            last.as_ref()
+                .and_then(|l| self.engine.check_refinement_of(&self.measurements, l)),
         );
         let detection_limit = radloc_sim::survey::final_detection(
             &self.scenario,

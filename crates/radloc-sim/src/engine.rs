@@ -6,11 +6,12 @@
 
 use radloc_core::math::{Point, Pose, Real};
 use radloc_core::measurement::Measurement;
+use radloc_core::physics::Source;
 use radloc_core::rng::RadRng;
 use radloc_core::scenario::{Scenario, StopRule};
 use radloc_filter::{
     DetectionConfig, DetectionMap, Estimate, FilterConfig, FilterError, ParticleFilter,
-    RefineConfig, StepInfo, refine,
+    RefineConfig, Refined, StepInfo, refine,
 };
 
 /// A candidate source is checked when a reading is taken within this
@@ -58,6 +59,19 @@ struct Confirm {
     /// Iterations spent steering at the current candidate.
     chasing: usize,
     refinements: usize,
+    /// The last refinement's starting point (background, sources) and
+    /// result, on the first `measurements.len()` measurements of the
+    /// moment: the end of a survey that stops right after it reuses it.
+    last_fit: Option<CheckFit>,
+}
+
+/// A check refinement's inputs (besides the measurements) and result.
+#[derive(Debug, Clone)]
+struct CheckFit {
+    n: usize,
+    background: Real,
+    starts: Vec<Source>,
+    refined: Option<Refined>,
 }
 use radloc_planner::{Decision, Map, Planner, Visits, World};
 
@@ -143,6 +157,25 @@ impl Engine {
             .collect()
     }
 
+    /// The refinement of `measurements` from `last` when the detection
+    /// stop's check has already made it: its last check ran on exactly
+    /// these measurements from exactly this estimate (the survey stopped
+    /// right after it). `None` when it must be computed. The caller's
+    /// scenario must be the engine's (its refinement settings are used).
+    pub fn check_refinement_of(
+        &self,
+        measurements: &[Measurement],
+        last: &Estimate,
+    ) -> Option<Option<Refined>> {
+        let c = &self.confirm;
+        let f = c.last_fit.as_ref()?;
+        let same = f.n == measurements.len()
+            && c.measurements[..f.n] == *measurements
+            && f.background.to_bits() == last.background.to_bits()
+            && f.starts == last.as_sources();
+        same.then(|| f.refined.clone())
+    }
+
     /// Refinements run by the detection stop's check so far.
     pub fn check_refinements(&self) -> usize {
         self.confirm.refinements
@@ -189,18 +222,26 @@ impl Engine {
             let starts = estimate.as_sources();
             c.refinements += 1;
             c.refined_at = Some(n);
-            let found: Vec<(Point, Real)> = refine(
+            let refined = refine(
                 &self.refine_cfg,
                 &c.measurements,
                 estimate.background,
                 &starts,
-            )
-            .map(|r| {
-                r.valid_sources()
-                    .map(|s| (Point::new(s.x, s.y), s.sd_x.max(s.sd_y)))
-                    .collect()
-            })
-            .unwrap_or_default();
+            );
+            let found: Vec<(Point, Real)> = refined
+                .as_ref()
+                .map(|r| {
+                    r.valid_sources()
+                        .map(|s| (Point::new(s.x, s.y), s.sd_x.max(s.sd_y)))
+                        .collect()
+                })
+                .unwrap_or_default();
+            c.last_fit = Some(CheckFit {
+                n,
+                background: estimate.background,
+                starts,
+                refined,
+            });
             let previous = std::mem::take(&mut c.previous);
             c.candidates = found
                 .iter()

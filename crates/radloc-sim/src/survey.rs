@@ -223,18 +223,23 @@ impl FinalEstimate {
 /// The end of a survey: the refinement when `filter.method` asks for it
 /// (replacing the final iteration's score by the refined estimate's), and
 /// the final estimate's intensities and background against the truth.
+/// `made`: the refinement of exactly these measurements from `last`, when
+/// already made (the detection stop's last check,
+/// [`Engine::check_refinement_of`]); `None` to compute it.
 pub fn end_of_survey(
     scenario: &Scenario,
     measurements: &[Measurement],
     last: Option<&Estimate>,
     scores: &mut [IterationScore],
     no_sources: bool,
+    made: Option<Option<Refined>>,
 ) -> (Option<Refined>, EndScore) {
     let Some(last) = last else {
         return (None, EndScore::default());
     };
     let refined = match scenario.filter.method {
         FilterMethod::Paper => None,
+        FilterMethod::Refined if made.is_some() => made.flatten(),
         FilterMethod::Refined => {
             let starts = last.as_sources();
             refine(
@@ -596,12 +601,16 @@ pub fn run_active(
         }
         pose = arc(pose, d.command.v, d.command.omega, dt);
     }
+    let made = last_estimate
+        .as_ref()
+        .and_then(|l| engine.check_refinement_of(&measurements, l));
     let (refined, end) = end_of_survey(
         scenario,
         &measurements,
         last_estimate.as_ref(),
         &mut scores,
         opts.no_sources,
+        made,
     );
     let detection_limit = crate::engine::uses_detection_map(scenario)
         .then(|| {
@@ -864,12 +873,16 @@ pub fn replay(
             finish(&engine, observer, k, o, &trajectory);
         }
     }
+    let made = last_estimate
+        .as_ref()
+        .and_then(|l| engine.check_refinement_of(measurements, l));
     let (refined, end) = end_of_survey(
         scenario,
         measurements,
         last_estimate.as_ref(),
         &mut scores,
         no_sources,
+        made,
     );
     let detection_limit = crate::engine::uses_detection_map(scenario)
         .then(|| {

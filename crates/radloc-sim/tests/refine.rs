@@ -9,6 +9,7 @@ use radloc_core::rng::{Stream, stream_rng};
 use radloc_filter::RefineConfig;
 use radloc_filter::refine::Problem;
 use radloc_planner::active::ActivePlanner;
+use radloc_sim::engine::Engine;
 use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active, run_systematic};
 use rand::RngExt;
 
@@ -119,5 +120,79 @@ fn refinement_keeps_the_weak_source_in_active_surveys() {
         assert_eq!(m.final_false_positives, 0, "run {run}");
         let bg = out.end.background_error;
         assert!(bg.abs() < 40.0, "run {run}: background off by {bg}");
+    }
+}
+
+#[test]
+fn the_detection_stops_last_refinement_is_the_end_of_the_survey() {
+    // A survey that the detection stop ends right after its check
+    // refinement ends with that refinement instead of computing the same
+    // fit again: it must be exactly what a fresh refinement of the whole
+    // survey from the final estimate gives.
+    let s = Scenario::load(
+        None,
+        &[
+            "filter.particles=2000".into(),
+            "planner.kind=\"detection\"".into(),
+            "survey.stop=\"detection\"".into(),
+        ],
+    )
+    .unwrap();
+    let cfg = RefineConfig::from_scenario(&s);
+    for run in 0..3 {
+        let opts = ActiveOptions {
+            seed: RunSeed { seed: 8, run },
+            no_sources: false,
+            start_vertex: None,
+        };
+        let out = run_active(
+            &s,
+            &opts,
+            Box::new(ActivePlanner::from_params(&s.planner)),
+            &mut NoObserver,
+        )
+        .unwrap();
+        assert!(
+            out.completed,
+            "run {run} did not stop by the detection limit"
+        );
+        let last = out.records.last().unwrap().estimate();
+        let fresh =
+            radloc_filter::refine(&cfg, &out.measurements, last.background, &last.as_sources());
+        let end = out.refined.as_ref().expect("the default method refines");
+        assert_eq!(Some(end), fresh.as_ref(), "run {run}");
+        assert!(!end.sources.is_empty(), "run {run}");
+        // The same survey stepped again: the engine holds that fit, for
+        // these measurements and this estimate only.
+        let mut engine = Engine::new(
+            &s,
+            opts.seed.rng(Stream::Filter),
+            Some(Box::new(ActivePlanner::from_params(&s.planner))),
+        );
+        let mut o = None;
+        for (z, rec) in out.measurements.iter().zip(&out.records) {
+            o = Some(engine.step(z, rec.pose).unwrap());
+        }
+        let o = o.unwrap();
+        assert!(o.done, "run {run}");
+        let held = engine.check_refinement_of(&out.measurements, &o.estimate);
+        assert_eq!(
+            held.as_ref().map(Option::as_ref),
+            Some(Some(end)),
+            "run {run}"
+        );
+        let n = out.measurements.len();
+        assert!(
+            engine
+                .check_refinement_of(&out.measurements[..n - 1], &o.estimate)
+                .is_none()
+        );
+        let mut other = o.estimate.clone();
+        other.background += 1.0;
+        assert!(
+            engine
+                .check_refinement_of(&out.measurements, &other)
+                .is_none()
+        );
     }
 }
