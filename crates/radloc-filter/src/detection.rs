@@ -295,7 +295,20 @@ pub struct DetectionMap {
     /// upper triangle of Σ b_i b_j/V.
     sums: Vec<Real>,
     readings: usize,
+    /// The target (cps at 1 m) at which [`DetectionMap::add`] stops
+    /// profiling a point ([`DetectionMap::settle_at`]; infinite: never).
+    settled: Real,
+    /// Points whose `info` and `approx` stopped being updated (their sums
+    /// still are), and the least `info` among them.
+    stale: Vec<bool>,
+    least_stale: Real,
 }
+
+/// A point is left as it is once its information is this many times what
+/// the settled target needs ([`DetectionMap::settle_at`]): the need grows
+/// with the log of the number of readings, and a point it overtakes is
+/// brought up to date.
+const SETTLE_HEADROOM: Real = 1.25;
 
 impl DetectionMap {
     /// An empty map (no reading yet: every limit infinite).
@@ -339,6 +352,35 @@ impl DetectionMap {
             approx: vec![0.0; n],
             sums: vec![0.0; n * SUMS],
             readings: 0,
+            settled: Real::INFINITY,
+            stale: vec![false; n],
+            least_stale: Real::INFINITY,
+        }
+    }
+
+    /// From now on [`DetectionMap::add`] leaves a point's information as
+    /// it is once it is [`SETTLE_HEADROOM`] times what a limit of `target`
+    /// (cps at 1 m) needs (its sums still grow). The information only grows
+    /// with readings, so the point stays above that need, and whoever asks
+    /// only whether points are below it (the stop rule, the detection
+    /// planner's deficits) gets the same answers without the point's
+    /// profiling at every reading near it. When the need (which grows with
+    /// the log of the readings) overtakes such a point, `add` brings it up
+    /// to date; so do the limits and the summary, for every point.
+    pub fn settle_at(&mut self, target: Real) {
+        self.settled = if target > 0.0 { target } else { Real::INFINITY };
+    }
+
+    /// The information of point `k` up to date.
+    fn current_info(&self, k: usize) -> Real {
+        if self.stale[k] {
+            let new = profiled(
+                &self.sums[k * SUMS..(k + 1) * SUMS],
+                self.cfg.background_variation,
+            );
+            (self.info[k] + new - self.approx[k]).max(0.0)
+        } else {
+            self.info[k]
         }
     }
 
@@ -446,6 +488,7 @@ impl DetectionMap {
         // Beyond the counter's peak the slope is negative: the square counts.
         let w = self.reading_weight(rate);
         if w <= 0.0 {
+            self.refresh_overtaken();
             return;
         }
         let h = self.cfg.height;
@@ -454,10 +497,22 @@ impl DetectionMap {
         let mut info = std::mem::take(&mut self.info);
         let mut approx = std::mem::take(&mut self.approx);
         let mut sums = std::mem::take(&mut self.sums);
+        let mut stale = std::mem::take(&mut self.stale);
+        let settled = if self.settled.is_finite() {
+            SETTLE_HEADROOM * self.required_information(self.settled)
+        } else {
+            Real::INFINITY
+        };
+        let mut least = self.least_stale;
         self.for_points_near(at, self.cfg.cutoff, |k, p, d2| {
             // a = slope·g and b_j = slope·ρ·m_j: w = slope²/V.
             let acc = &mut sums[k * SUMS..(k + 1) * SUMS];
             accumulate(acc, w, d2, at, p, h, sf, l);
+            if stale[k] || info[k] >= settled {
+                stale[k] = true;
+                least = least.min(info[k]);
+                return;
+            }
             // The reading's increment of the local approximation, added to
             // what may be a corrected value.
             let new = profiled(acc, sf);
@@ -467,6 +522,9 @@ impl DetectionMap {
         self.info = info;
         self.approx = approx;
         self.sums = sums;
+        self.stale = stale;
+        self.least_stale = least;
+        self.refresh_overtaken();
     }
 
     /// [`DetectionMap::add`] for every reading of `at` with true rates
@@ -499,8 +557,34 @@ impl DetectionMap {
             let new = profiled(&sums[k * SUMS..(k + 1) * SUMS], sf);
             self.info[k] = (self.info[k] + new - self.approx[k]).max(0.0);
             self.approx[k] = new;
+            self.stale[k] = false;
         }
         self.sums = sums;
+    }
+
+    /// Brings the points [`DetectionMap::settle_at`] left behind up to
+    /// date when the settled target's need has overtaken one of them.
+    fn refresh_overtaken(&mut self) {
+        if self.settled.is_finite() && self.required_information(self.settled) > self.least_stale {
+            self.refresh();
+        }
+    }
+
+    /// Brings every point [`DetectionMap::settle_at`] left behind up to
+    /// date.
+    fn refresh(&mut self) {
+        self.least_stale = Real::INFINITY;
+        for k in 0..self.info.len() {
+            if self.stale[k] {
+                let new = profiled(
+                    &self.sums[k * SUMS..(k + 1) * SUMS],
+                    self.cfg.background_variation,
+                );
+                self.info[k] = (self.info[k] + new - self.approx[k]).max(0.0);
+                self.approx[k] = new;
+                self.stale[k] = false;
+            }
+        }
     }
 
     /// The local approximation's information of free point `k` over its
@@ -558,6 +642,7 @@ impl DetectionMap {
         if n == 0 || self.info.is_empty() {
             return false;
         }
+        self.refresh();
         let m1 = design.len + 1;
         let w: Vec<Real> = (0..n).map(|i| self.reading_weight(rates[i])).collect();
         let mut mm = nalgebra::DMatrix::<Real>::zeros(m1, m1);
@@ -681,9 +766,9 @@ impl DetectionMap {
     /// reading sees it.
     pub fn limits(&self) -> Vec<Real> {
         let f = self.factor();
-        self.info
-            .iter()
-            .map(|&s| {
+        (0..self.info.len())
+            .map(|k| self.current_info(k))
+            .map(|s| {
                 if s > 0.0 {
                     f / s.sqrt()
                 } else {
@@ -713,7 +798,7 @@ impl DetectionMap {
         for k in 0..self.info.len() {
             if !self.masked(k, found) {
                 kept += 1;
-                if self.info[k] < need {
+                if self.info[k] < need && self.current_info(k) < need {
                     above += 1;
                 }
             }
@@ -861,6 +946,66 @@ mod tests {
         let mut empty = DetectionMap::new(DetectionConfig::from_scenario(&s));
         assert!(!empty.correct(&design, &[], &[]));
         assert!(empty.limits().iter().all(|l| l.is_infinite()));
+    }
+
+    #[test]
+    fn a_settled_map_answers_the_stop_and_the_planner_as_the_full_one() {
+        // A lawn-mower over a 20 m square, five times over, with the
+        // background field on (so the profiling matters) and a gain floor
+        // of 1 nat, so that the need grows with the log of the readings
+        // from the start and overtakes settled points.
+        let mut cfg = config(20.0);
+        cfg.background_variation = 30.0;
+        cfg.min_gain = 1.0;
+        cfg.grid = 1.0;
+        let target = 600.0;
+        let mut full = DetectionMap::new(cfg.clone());
+        let mut settled = DetectionMap::new(cfg);
+        settled.settle_at(target);
+        let mut path = Vec::new();
+        for pass in 0..5 {
+            for line in 0..10 {
+                let x = 1.0 + 2.0 * line as Real + 0.1 * pass as Real;
+                for j in 0..40 {
+                    let t = 0.25 + 0.5 * j as Real;
+                    let y = if line % 2 == 0 { t } else { 20.0 - t };
+                    path.push(Point::new(x, y));
+                }
+            }
+        }
+        let (mut ever_stale, mut refreshed) = (false, false);
+        for (i, &p) in path.iter().enumerate() {
+            let was: Vec<bool> = settled.stale.clone();
+            full.add(p, 500.0 + 2.0 * p.x);
+            settled.add(p, 500.0 + 2.0 * p.x);
+            ever_stale |= settled.stale.iter().any(|&s| s);
+            refreshed |= was.iter().zip(&settled.stale).any(|(&a, &b)| a && !b);
+            assert_eq!(
+                full.above_and_kept(target, &[]),
+                settled.above_and_kept(target, &[]),
+                "reading {i}"
+            );
+            let need = full.required_information(target);
+            for k in 0..full.info.len() {
+                let (a, b) = (full.info[k], settled.information()[k]);
+                // Below the need (where the stop and the planner look) the
+                // two agree up to the rounding of a brought-up-to-date point.
+                if a < need || b < need {
+                    assert!(
+                        (a - b).abs() <= 1e-9 * need,
+                        "reading {i} point {k}: {a} {b}"
+                    );
+                    let (ra, rb) = (full.profile_ratio(k), settled.profile_ratio(k));
+                    assert!((ra - rb).abs() <= 1e-9, "reading {i} point {k}");
+                }
+            }
+        }
+        assert!(ever_stale && refreshed);
+        for (a, b) in full.limits().iter().zip(settled.limits()) {
+            assert!((a - b).abs() <= 1e-9 * a, "{a} {b}");
+        }
+        let (sa, sb) = (full.summary(target, &[]), settled.summary(target, &[]));
+        assert_eq!(sa.area_fraction_below_target, sb.area_fraction_below_target);
     }
 
     #[test]

@@ -136,8 +136,13 @@ impl Engine {
             map,
             planner,
             visits,
-            detection: uses_detection_map(scenario)
-                .then(|| DetectionMap::new(DetectionConfig::from_scenario(scenario))),
+            detection: uses_detection_map(scenario).then(|| {
+                let mut m = DetectionMap::new(DetectionConfig::from_scenario(scenario));
+                // The stop and the detection planner ask only whether a
+                // point is below the target's information.
+                m.settle_at(scenario.survey.detect_intensity);
+                m
+            }),
             stop: scenario.survey.stop,
             target: scenario.survey.detect_intensity,
             area: scenario.survey.detect_area,
