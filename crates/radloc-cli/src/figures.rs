@@ -752,6 +752,7 @@ mod tests {
             // estimate after it.
             let k = snap.iteration;
             let mut map = DetectionMap::new(DetectionConfig::from_scenario(&s));
+            map.settle_at(s.survey.detect_intensity);
             for (z, r) in run.measurements[..k].iter().zip(&run.records) {
                 map.add(z.position(), r.estimate().predicted_rate(z.position(), h));
             }
