@@ -5,7 +5,9 @@ use crate::figures::draw_survey;
 use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
-use radloc_sim::survey::{IterationView, NoObserver, PlannerKind, RunSeed, SurveyObserver, replay};
+use radloc_sim::survey::{
+    IterationView, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, replay,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -39,6 +41,10 @@ impl SurveyObserver for Progress<'_> {
     fn wants_engine(&self, iteration: usize, last: bool) -> bool {
         self.inner.wants_engine(iteration, last)
     }
+
+    fn keeps_history(&self) -> bool {
+        self.inner.keeps_history()
+    }
 }
 
 fn progress_bar(len: usize) -> ProgressBar {
@@ -68,9 +74,10 @@ pub fn run(a: Args) -> Result<ExitCode> {
         seed: a.run.seed,
         run: 0,
     };
+    // Without figures only the summary is made: no history is kept.
     let inner: &mut dyn SurveyObserver = match obs.as_mut() {
         Some(o) => o,
-        None => &mut NoObserver,
+        None => &mut SummaryOnly,
     };
     let mut progress = Progress {
         bar: progress_bar(ms.len()),

@@ -417,6 +417,7 @@ impl Session {
             start_vertex: None,
             no_sources: false,
             records: self.records.clone(),
+            counted: None,
             measurements: self.measurements.clone(),
             scores,
             capped: self.capped(),

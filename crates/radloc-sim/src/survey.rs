@@ -117,12 +117,34 @@ pub trait SurveyObserver {
     fn wants_engine(&self, _iteration: usize, _last: bool) -> bool {
         true
     }
+
+    /// Whether the run keeps every iteration's record and the trajectory
+    /// ([`SurveyRun::records`], [`IterationView::trajectory`]). When it
+    /// does not, a replay keeps only the last record (the counts of
+    /// iterations and modes are kept whole), and the view's trajectory is
+    /// empty: the memory then grows with a recording's length only by its
+    /// measurements and their scores. Default: it does.
+    fn keeps_history(&self) -> bool {
+        true
+    }
 }
 
 /// An observer that does nothing.
 pub struct NoObserver;
 impl SurveyObserver for NoObserver {
     fn wants_engine(&self, _iteration: usize, _last: bool) -> bool {
+        false
+    }
+}
+
+/// An observer that does nothing and keeps no history: a replay for its
+/// summary alone ([`SurveyObserver::keeps_history`]).
+pub struct SummaryOnly;
+impl SurveyObserver for SummaryOnly {
+    fn wants_engine(&self, _iteration: usize, _last: bool) -> bool {
+        false
+    }
+    fn keeps_history(&self) -> bool {
         false
     }
 }
@@ -136,7 +158,13 @@ pub struct SurveyRun {
     /// Boundary vertex the active survey started from.
     pub start_vertex: Option<usize>,
     pub no_sources: bool,
+    /// Every iteration's record, or only the last one when the run kept
+    /// no history ([`SurveyObserver::keeps_history`]).
     pub records: Vec<IterationRecord>,
+    /// The number of iterations and the iterations per planner mode, when
+    /// `records` does not hold every iteration.
+    #[serde(default)]
+    pub counted: Option<(usize, Vec<(Mode, usize)>)>,
     pub measurements: Vec<Measurement>,
     pub scores: Vec<IterationScore>,
     /// Stopped by the iteration cap before every cell was visited.
@@ -401,7 +429,7 @@ impl SurveyRun {
     }
 
     pub fn iterations(&self) -> usize {
-        self.records.len()
+        self.counted.as_ref().map_or(self.records.len(), |c| c.0)
     }
 
     pub fn metrics(&self) -> RunMetrics {
@@ -423,14 +451,22 @@ impl SurveyRun {
 
     /// Iterations per planner mode.
     pub fn mode_counts(&self) -> Vec<(Mode, usize)> {
+        if let Some((_, modes)) = &self.counted {
+            return modes.clone();
+        }
         let mut out: Vec<(Mode, usize)> = Vec::new();
         for r in &self.records {
-            match out.iter_mut().find(|(m, _)| *m == r.mode) {
-                Some(e) => e.1 += 1,
-                None => out.push((r.mode, 1)),
-            }
+            count_mode(&mut out, r.mode);
         }
         out
+    }
+}
+
+/// Counts one iteration in `mode` (modes in order of first use).
+fn count_mode(counts: &mut Vec<(Mode, usize)>, mode: Mode) {
+    match counts.iter_mut().find(|(m, _)| *m == mode) {
+        Some(e) => e.1 += 1,
+        None => counts.push((mode, 1)),
     }
 }
 
@@ -629,6 +665,7 @@ pub fn run_active(
         start_vertex,
         no_sources: opts.no_sources,
         records,
+        counted: None,
         measurements,
         scores,
         capped: !completed,
@@ -723,7 +760,7 @@ fn replay_apart(
     engine: &mut Engine,
     measurements: &[Measurement],
     observer: &mut dyn SurveyObserver,
-    trajectory: &mut Vec<Pose>,
+    mut trajectory: Option<&mut Vec<Pose>>,
     finish: &mut Finish<'_>,
 ) -> Result<Option<usize>, FilterError> {
     use radloc_filter::align::ReferenceMatch;
@@ -778,7 +815,9 @@ fn replay_apart(
         };
         for (k, z) in measurements.iter().enumerate() {
             let step = engine.step_filter(z)?;
-            trajectory.push(Pose::new(z.x, z.y, z.heading.unwrap_or(0.0)));
+            if let Some(t) = trajectory.as_deref_mut() {
+                t.push(Pose::new(z.x, z.y, z.heading.unwrap_or(0.0)));
+            }
             let f = engine.filter();
             let mut w = spare.pop().unwrap_or_default();
             w.clear();
@@ -797,13 +836,15 @@ fn replay_apart(
                     est_rx.try_recv().ok()
                 };
                 let Some((e, w)) = got else { break };
-                take(e, w, engine, observer, &mut pending, &mut spare, trajectory);
+                let t: &[Pose] = trajectory.as_deref().map_or(&[], |v| v.as_slice());
+                take(e, w, engine, observer, &mut pending, &mut spare, t);
             }
         }
         drop(job_tx);
         while !pending.is_empty() {
             let Ok((e, w)) = est_rx.recv() else { break };
-            take(e, w, engine, observer, &mut pending, &mut spare, trajectory);
+            let t: &[Pose] = trajectory.as_deref().map_or(&[], |v| v.as_slice());
+            take(e, w, engine, observer, &mut pending, &mut spare, t);
         }
         Ok(Some(fallbacks))
     })
@@ -822,32 +863,37 @@ pub fn replay(
     let t0 = Instant::now();
     let mut engine = Engine::new(scenario, seed.rng(Stream::Filter), None);
     let truth = truth_points(scenario, no_sources);
+    let keep = observer.keeps_history();
     let mut records = Vec::new();
     let mut scores = Vec::new();
     let mut trajectory = Vec::new();
     let mut last_estimate = None;
     let mut fallbacks_apart = 0;
+    let mut modes = Vec::new();
+    let pose_of = |z: &Measurement| Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
     let mut finish = |engine: &Engine,
                       observer: &mut dyn SurveyObserver,
                       k: usize,
                       o: Outcome,
                       trajectory: &[Pose]| {
         let z = &measurements[k];
-        let pose = trajectory[k];
-        let rec = record_of(&o, z, pose, Mode::Systematic);
+        let rec = record_of(&o, z, pose_of(z), Mode::Systematic);
         scores.push(score(&o, &truth));
         observer.on_iteration(&IterationView {
             engine,
             record: &rec,
             outcome: &o,
-            trajectory: &trajectory[..=k],
+            trajectory: if keep { &trajectory[..=k] } else { &[] },
             measurements: &measurements[..=k],
             last: k + 1 == measurements.len(),
         });
+        count_mode(&mut modes, rec.mode);
+        if !keep {
+            records.clear();
+        }
         records.push(rec);
         last_estimate = Some(o.estimate);
     };
-    let pose_of = |z: &Measurement| Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
     // A second thread pays only when a core is free for it: not inside a
     // study's pool (every core runs a survey there), not on one core.
     let free_core = rayon::current_thread_index().is_none()
@@ -857,7 +903,7 @@ pub fn replay(
             &mut engine,
             measurements,
             observer,
-            &mut trajectory,
+            keep.then_some(&mut trajectory),
             &mut finish,
         )?
     } else {
@@ -869,7 +915,9 @@ pub fn replay(
         for (k, z) in measurements.iter().enumerate() {
             let pose = pose_of(z);
             let o = engine.step(z, pose)?;
-            trajectory.push(pose);
+            if keep {
+                trajectory.push(pose);
+            }
             finish(&engine, observer, k, o, &trajectory);
         }
     }
@@ -902,6 +950,7 @@ pub fn replay(
         start_vertex: None,
         no_sources,
         records,
+        counted: (!keep).then_some((measurements.len(), modes)),
         measurements: measurements.to_vec(),
         scores,
         capped: false,

@@ -9,8 +9,8 @@ use radloc_core::math::Pose;
 use radloc_core::rng::Stream;
 use radloc_sim::engine::Engine;
 use radloc_sim::survey::{
-    IterationView, NoObserver, PlannerKind, RunSeed, SurveyObserver, record_of, replay,
-    simulate_systematic,
+    IterationView, NoObserver, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, record_of,
+    replay, simulate_systematic,
 };
 
 fn site() -> Scenario {
@@ -126,4 +126,42 @@ fn a_short_or_bad_recording_is_replayed_as_before() {
         &mut NoObserver,
     );
     assert!(err.is_err());
+}
+
+#[test]
+fn a_replay_without_history_ends_as_one_with_it() {
+    // `radloc localize` without figures keeps no per-iteration history:
+    // the same end, counts and metrics, only the last record.
+    let s = site();
+    let seed = RunSeed { seed: 7, run: 1 };
+    let ms = simulate_systematic(&s, seed, false);
+    let full = replay(
+        &s,
+        &ms,
+        seed,
+        PlannerKind::Systematic,
+        false,
+        &mut NoObserver,
+    )
+    .unwrap();
+    let lean = replay(
+        &s,
+        &ms,
+        seed,
+        PlannerKind::Systematic,
+        false,
+        &mut SummaryOnly,
+    )
+    .unwrap();
+    assert_eq!(full.records.len(), ms.len());
+    assert_eq!(lean.records.len(), 1);
+    assert_eq!(lean.iterations(), full.iterations());
+    assert_eq!(lean.mode_counts(), full.mode_counts());
+    assert_eq!(
+        serde_json::to_string(lean.records.last().unwrap()).unwrap(),
+        serde_json::to_string(full.records.last().unwrap()).unwrap()
+    );
+    assert_eq!(lean.metrics(), full.metrics());
+    assert_eq!(lean.refined, full.refined);
+    assert_eq!(lean.end, full.end);
 }
