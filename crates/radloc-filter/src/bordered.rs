@@ -21,6 +21,7 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 use radloc_core::math::Real;
+use wide::f64x4;
 
 /// The lower triangles of A (its band), B and C of a bordered system,
 /// to be accumulated and then factorised.
@@ -149,29 +150,59 @@ impl Bordered {
             l[i * s + w] = d + lm * d.max(1e-12);
         }
         // Row by row (Cholesky-Banachiewicz): L_ij for j = i−w..=i from
-        // the rows above, each a dot product of two contiguous slices.
+        // the rows above, each a dot product of two contiguous slices that
+        // start at column j0 = i − w (or 0). Four consecutive j share the
+        // row's leading chunks: those are summed for the four at once
+        // (four independent chains instead of one), each dot then goes on
+        // alone over its last chunks and tail, which hold the entries of
+        // row i just computed. Every dot is summed in the order `dot` sums
+        // it: the same factor bit for bit.
         for i in 0..m {
             let j0 = i.saturating_sub(w);
-            for j in j0..=i {
-                let k0 = j0.max(j.saturating_sub(w));
-                let (above, row) = l.split_at_mut(i * s);
-                let (row_i, _) = row.split_at_mut(s);
-                let mut acc = row_i[j + w - i];
-                if j < i {
-                    let rj = &above[j * s..(j + 1) * s];
-                    let a = &row_i[k0 + w - i..j + w - i];
-                    let b = &rj[k0 + w - j..w];
-                    acc -= dot(a, b);
-                    row_i[j + w - i] = acc * inv[j];
-                } else {
-                    acc -= dot(&row_i[k0 + w - i..w], &row_i[k0 + w - i..w]);
-                    if !(acc > 0.0 && acc.is_finite()) {
-                        return None;
-                    }
-                    row_i[w] = acc.sqrt();
-                    inv[i] = 1.0 / row_i[w];
+            let (above, row) = l.split_at_mut(i * s);
+            let row_i = &mut row[..s];
+            // Row i's slot of column c ≥ j0 is c + w − i.
+            let lead = j0 + w - i;
+            let mut j = j0;
+            while j + 4 <= i {
+                let n4 = 4 * ((j - j0) / 4);
+                let b = |k: usize| &above[(j + k) * s + j0 + w - (j + k)..][..n4];
+                let (b0, b1, b2, b3) = (b(0), b(1), b(2), b(3));
+                let mut acc = [f64x4::ZERO; 4];
+                let chunks = row_i[lead..lead + n4]
+                    .chunks_exact(4)
+                    .zip(b0.chunks_exact(4))
+                    .zip(b1.chunks_exact(4))
+                    .zip(b2.chunks_exact(4))
+                    .zip(b3.chunks_exact(4));
+                for ((((x, y0), y1), y2), y3) in chunks {
+                    let xv = load4(x);
+                    acc[0] = xv.mul_add(load4(y0), acc[0]);
+                    acc[1] = xv.mul_add(load4(y1), acc[1]);
+                    acc[2] = xv.mul_add(load4(y2), acc[2]);
+                    acc[3] = xv.mul_add(load4(y3), acc[3]);
                 }
+                for (k, a) in acc.into_iter().enumerate() {
+                    let jk = j + k;
+                    let x = &row_i[lead..jk + w - i];
+                    let y = &above[jk * s + j0 + w - jk..jk * s + w];
+                    let d = dot_from(a, n4 / 4, x, y);
+                    row_i[jk + w - i] = (row_i[jk + w - i] - d) * inv[jk];
+                }
+                j += 4;
             }
+            for jk in j..i {
+                let x = &row_i[lead..jk + w - i];
+                let y = &above[jk * s + j0 + w - jk..jk * s + w];
+                let d = dot(x, y);
+                row_i[jk + w - i] = (row_i[jk + w - i] - d) * inv[jk];
+            }
+            let acc = row_i[w] - dot(&row_i[lead..w], &row_i[lead..w]);
+            if !(acc > 0.0 && acc.is_finite()) {
+                return None;
+            }
+            row_i[w] = acc.sqrt();
+            inv[i] = 1.0 / row_i[w];
         }
         // Y = L⁻¹ B, a column at a time (column-major).
         let mut y = vec![0.0; m * n];
@@ -256,19 +287,29 @@ impl BorderedFactor {
     }
 }
 
+/// The first four entries of `s`.
+#[inline]
+fn load4(s: &[Real]) -> f64x4 {
+    f64x4::from([s[0], s[1], s[2], s[3]])
+}
+
 /// Σ a_k b_k over the common length, in four interleaved partial sums
 /// (four wide; the order is fixed, so the result is deterministic).
 #[inline]
 fn dot(a: &[Real], b: &[Real]) -> Real {
-    use wide::f64x4;
-    let load = |s: &[Real]| f64x4::from([s[0], s[1], s[2], s[3]]);
+    dot_from(f64x4::ZERO, 0, a, b)
+}
+
+/// [`dot`] with its first `done` chunks of four already summed into
+/// `acc`: the same sums in the same order.
+#[inline]
+fn dot_from(mut acc: f64x4, done: usize, a: &[Real], b: &[Real]) -> Real {
     let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = f64x4::ZERO;
+    let (a, b) = (&a[4 * done..n], &b[4 * done..n]);
     let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        acc = load(x).mul_add(load(y), acc);
+        acc = load4(x).mul_add(load4(y), acc);
     }
     let mut tail = 0.0;
     for (x, y) in ra.iter().zip(rb) {
@@ -395,6 +436,57 @@ mod tests {
         let mut ua = u[..50].to_vec();
         let got = f.inverse_quadratic(&mut ua, &u[50..]);
         assert!((got - want).abs() <= 1e-9 * want.abs(), "{got} vs {want}");
+    }
+
+    /// The band's factor one dot product at a time (the factorisation
+    /// before its four-at-a-time rows).
+    fn band_one_at_a_time(h: &Bordered, lm: Real) -> Vec<Real> {
+        let (m, w) = (h.m, h.w);
+        let s = w + 1;
+        let mut l = h.band.clone();
+        let mut inv = vec![0.0; m];
+        for i in 0..m {
+            let d = l[i * s + w];
+            l[i * s + w] = d + lm * d.max(1e-12);
+        }
+        for i in 0..m {
+            let j0 = i.saturating_sub(w);
+            for j in j0..=i {
+                let (above, row) = l.split_at_mut(i * s);
+                let row_i = &mut row[..s];
+                let a = &row_i[j0 + w - i..j + w - i];
+                let acc = if j < i {
+                    row_i[j + w - i] - dot(a, &above[j * s + j0 + w - j..j * s + w])
+                } else {
+                    row_i[w] - dot(a, a)
+                };
+                if j < i {
+                    row_i[j + w - i] = acc * inv[j];
+                } else {
+                    row_i[w] = acc.sqrt();
+                    inv[i] = 1.0 / row_i[w];
+                }
+            }
+        }
+        l
+    }
+
+    #[test]
+    fn the_band_is_factorised_as_one_dot_at_a_time_bit_for_bit() {
+        for (m, n, w, seed) in [
+            (40, 4, 7, 1),
+            (60, 1, 12, 5),
+            (400, 3, 150, 7),
+            (9, 0, 3, 8),
+        ] {
+            let h = random(m, n, w, seed);
+            for lm in [0.0, 1e-3] {
+                let f = h.factor(lm).unwrap();
+                let want = band_one_at_a_time(&h, lm);
+                let bits = |v: &[Real]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&f.band), bits(&want), "m {m} w {w} lm {lm}");
+            }
+        }
     }
 
     #[test]
