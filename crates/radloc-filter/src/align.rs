@@ -185,6 +185,69 @@ fn match_run<const K: usize>(
     match_scalar(ps, K, i, hi, target, &mut out[(i - lo) * K..]);
 }
 
+/// [`match_sources`]'s greedy match (K > [`EXHAUSTIVE_MAX`]) of the
+/// consecutive particles `lo..hi`, all with `K` sources, to `target`, four
+/// particles at a time: `out[(i − lo)·K + slot]`. Each lane makes the
+/// scalar match's choices: the same costs (dx·dx + dy·dy), compared in the
+/// same order with the same strict test, a used source or slot made
+/// infinite by adding ∞ (a cost plus 0 is itself).
+fn match_greedy_run<const K: usize>(
+    ps: &ParticleSet,
+    lo: usize,
+    hi: usize,
+    target: &[(Real, Real)],
+    out: &mut [u8],
+) {
+    use wide::f64x4;
+    debug_assert!(K > EXHAUSTIVE_MAX && K <= 8);
+    debug_assert_eq!(target.len(), K);
+    debug_assert_eq!(out.len(), (hi - lo) * K);
+    let n = ps.len();
+    let load = |v: &[Real], at: usize| f64x4::from([v[at], v[at + 1], v[at + 2], v[at + 3]]);
+    let tx: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].0));
+    let ty: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].1));
+    let inf = f64x4::splat(Real::INFINITY);
+    let mut i = lo;
+    while i + 4 <= hi {
+        // c[a][b]: source a of each lane to target slot b.
+        let mut c = [[f64x4::ZERO; K]; K];
+        for (a, row) in c.iter_mut().enumerate() {
+            let x = load(&ps.sx, a * n + i);
+            let y = load(&ps.sy, a * n + i);
+            for (b, v) in row.iter_mut().enumerate() {
+                let dx = x - tx[b];
+                let dy = y - ty[b];
+                *v = dx * dx + dy * dy;
+            }
+        }
+        let mut src_used = [[0.0; 4]; K];
+        let mut ref_used = [[0.0; 4]; K];
+        for _ in 0..K {
+            let mut bc = inf;
+            let mut bi = f64x4::ZERO;
+            for (a, row) in c.iter().enumerate() {
+                let ra = f64x4::from(src_used[a]);
+                for (b, &v) in row.iter().enumerate() {
+                    let v = (v + ra) + f64x4::from(ref_used[b]);
+                    let better = v.simd_lt(bc);
+                    bc = better.select(v, bc);
+                    bi = better.select(f64x4::splat((a * K + b) as Real), bi);
+                }
+            }
+            for (lane, &ix) in bi.to_array().iter().enumerate() {
+                let ix = ix as usize;
+                let (a, b) = (ix / K, ix % K);
+                src_used[a][lane] = Real::INFINITY;
+                ref_used[b][lane] = Real::INFINITY;
+                out[(i + lane - lo) * K + b] = a as u8;
+            }
+        }
+        i += 4;
+    }
+    // The last few, one at a time.
+    match_scalar(ps, K, i, hi, target, &mut out[(i - lo) * K..]);
+}
+
 /// [`match_sources`] of the particles `lo..hi` (all with `k` sources) to
 /// `target`, one at a time: `out[(i − lo)·k + slot]`.
 fn match_scalar(
@@ -224,6 +287,10 @@ fn match_run_any(
         2 => match_run::<2>(ps, lo, hi, target, out),
         3 => match_run::<3>(ps, lo, hi, target, out),
         4 => match_run::<4>(ps, lo, hi, target, out),
+        5 => match_greedy_run::<5>(ps, lo, hi, target, out),
+        6 => match_greedy_run::<6>(ps, lo, hi, target, out),
+        7 => match_greedy_run::<7>(ps, lo, hi, target, out),
+        8 => match_greedy_run::<8>(ps, lo, hi, target, out),
         _ => match_scalar(ps, k, lo, hi, target, out),
     }
 }
@@ -818,7 +885,9 @@ mod tests {
         use radloc_core::rng::{Stream, stream_rng};
         use rand::RngExt;
         let mut rng = stream_rng(7, 0, Stream::Detector);
-        for k in 2..=EXHAUSTIVE_MAX {
+        // Up to 8 the runs are four wide (exhaustive, then greedy); 9 is
+        // the scalar fallback.
+        for k in 2..=9 {
             // 23 particles (not a multiple of four), positions on a coarse
             // grid so that exact ties between permutations occur.
             let n = 23;
@@ -851,9 +920,23 @@ mod tests {
                     .map(|&v| usize::from(v))
                     .collect();
                 assert_eq!(got, out, "k = {k}, particle {i}");
-                if k > 2 {
+                if (3..=EXHAUSTIVE_MAX).contains(&k) {
                     let (best, second) = match_exhaustive(&src, &target, &mut out);
                     ties += usize::from(best == second);
+                } else if k > EXHAUSTIVE_MAX {
+                    // Equal pair costs: the greedy's first-found rule decides.
+                    let mut costs: Vec<u64> = src
+                        .iter()
+                        .flat_map(|a| {
+                            target.iter().map(move |b| {
+                                ((a.0 - b.0) * (a.0 - b.0) + (a.1 - b.1) * (a.1 - b.1)).to_bits()
+                            })
+                        })
+                        .collect();
+                    let all = costs.len();
+                    costs.sort_unstable();
+                    costs.dedup();
+                    ties += usize::from(costs.len() < all);
                 }
             }
             if k > 2 {
