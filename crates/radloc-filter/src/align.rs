@@ -147,29 +147,15 @@ fn match_run<const K: usize>(
     debug_assert_eq!(target.len(), K);
     debug_assert_eq!(out.len(), (hi - lo) * K);
     let perms = permutations(K);
-    let n = ps.len();
-    let load = |v: &[Real], at: usize| f64x4::from([v[at], v[at + 1], v[at + 2], v[at + 3]]);
-    let tx: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].0));
-    let ty: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].1));
     let mut i = lo;
     while i + 4 <= hi {
-        // c[slot][a]: source a of each lane to target slot.
-        let mut c = [[f64x4::ZERO; K]; K];
-        for a in 0..K {
-            let x = load(&ps.sx, a * n + i);
-            let y = load(&ps.sy, a * n + i);
-            for slot in 0..K {
-                let dx = x - tx[slot];
-                let dy = y - ty[slot];
-                c[slot][a] = dx * dx + dy * dy;
-            }
-        }
+        let c = lane_costs::<K>(ps, i, target);
         let mut best = f64x4::splat(Real::INFINITY);
         let mut best_p = f64x4::ZERO;
         for (pk, p) in perms.iter().enumerate() {
-            let mut total = c[0][p[0] as usize];
+            let mut total = c[p[0] as usize][0];
             for slot in 1..K {
-                total += c[slot][p[slot] as usize];
+                total += c[p[slot] as usize][slot];
             }
             let better = total.simd_lt(best);
             best = better.select(total, best);
@@ -183,6 +169,28 @@ fn match_run<const K: usize>(
     }
     // The last few, one at a time.
     match_scalar(ps, K, i, hi, target, &mut out[(i - lo) * K..]);
+}
+
+/// `c[a][slot]`: the squared distance (dx·dx + dy·dy, as the scalar match
+/// computes it) from source `a` of particles `i..i + 4`, one per lane, to
+/// target `slot`.
+fn lane_costs<const K: usize>(
+    ps: &ParticleSet,
+    i: usize,
+    target: &[(Real, Real)],
+) -> [[wide::f64x4; K]; K] {
+    use wide::f64x4;
+    let n = ps.len();
+    let load = |v: &[Real], at: usize| f64x4::from([v[at], v[at + 1], v[at + 2], v[at + 3]]);
+    std::array::from_fn(|a| {
+        let x = load(&ps.sx, a * n + i);
+        let y = load(&ps.sy, a * n + i);
+        std::array::from_fn(|slot| {
+            let dx = x - f64x4::splat(target[slot].0);
+            let dy = y - f64x4::splat(target[slot].1);
+            dx * dx + dy * dy
+        })
+    })
 }
 
 /// [`match_sources`]'s greedy match (K > [`EXHAUSTIVE_MAX`]) of the
@@ -202,24 +210,10 @@ fn match_greedy_run<const K: usize>(
     debug_assert!(K > EXHAUSTIVE_MAX && K <= 8);
     debug_assert_eq!(target.len(), K);
     debug_assert_eq!(out.len(), (hi - lo) * K);
-    let n = ps.len();
-    let load = |v: &[Real], at: usize| f64x4::from([v[at], v[at + 1], v[at + 2], v[at + 3]]);
-    let tx: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].0));
-    let ty: [f64x4; K] = std::array::from_fn(|s| f64x4::splat(target[s].1));
     let inf = f64x4::splat(Real::INFINITY);
     let mut i = lo;
     while i + 4 <= hi {
-        // c[a][b]: source a of each lane to target slot b.
-        let mut c = [[f64x4::ZERO; K]; K];
-        for (a, row) in c.iter_mut().enumerate() {
-            let x = load(&ps.sx, a * n + i);
-            let y = load(&ps.sy, a * n + i);
-            for (b, v) in row.iter_mut().enumerate() {
-                let dx = x - tx[b];
-                let dy = y - ty[b];
-                *v = dx * dx + dy * dy;
-            }
-        }
+        let c = lane_costs::<K>(ps, i, target);
         let mut src_used = [[0.0; 4]; K];
         let mut ref_used = [[0.0; 4]; K];
         for _ in 0..K {

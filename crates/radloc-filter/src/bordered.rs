@@ -136,19 +136,26 @@ impl Bordered {
         h
     }
 
+    /// A's band with every diagonal entry d raised by `lm · max(d, 1e-12)`.
+    fn damped_band(&self, lm: Real) -> Vec<Real> {
+        let s = self.w + 1;
+        let mut l = self.band.clone();
+        for i in 0..self.m {
+            let d = l[i * s + self.w];
+            l[i * s + self.w] = d + lm * d.max(1e-12);
+        }
+        l
+    }
+
     /// The factors of H with every diagonal entry d raised by
     /// `lm · max(d, 1e-12)` (Levenberg-Marquardt's damping; 0 for none).
     /// `None` when the damped H is not positive definite.
     pub fn factor(&self, lm: Real) -> Option<BorderedFactor> {
         let (m, n, w) = (self.m, self.n, self.w);
         let s = w + 1;
-        let mut l = self.band.clone();
+        let mut l = self.damped_band(lm);
         // 1/L_jj, so that the entries below a diagonal one are products.
         let mut inv = vec![0.0; m];
-        for i in 0..m {
-            let d = l[i * s + w];
-            l[i * s + w] = d + lm * d.max(1e-12);
-        }
         // Row by row (Cholesky-Banachiewicz): L_ij for j = i−w..=i from
         // the rows above, each a dot product of two contiguous slices that
         // start at column j0 = i − w (or 0). Four consecutive j share the
@@ -163,6 +170,14 @@ impl Bordered {
             let row_i = &mut row[..s];
             // Row i's slot of column c ≥ j0 is c + w − i.
             let lead = j0 + w - i;
+            // L_ij from its dot, of which the first `done` chunks are
+            // summed in `acc`.
+            let entry = |row_i: &mut [Real], j: usize, acc: f64x4, done: usize| {
+                let x = &row_i[lead..j + w - i];
+                let y = &above[j * s + j0 + w - j..j * s + w];
+                let d = dot_from(acc, done, x, y);
+                row_i[j + w - i] = (row_i[j + w - i] - d) * inv[j];
+            };
             let mut j = j0;
             while j + 4 <= i {
                 let n4 = 4 * ((j - j0) / 4);
@@ -183,19 +198,12 @@ impl Bordered {
                     acc[3] = xv.mul_add(load4(y3), acc[3]);
                 }
                 for (k, a) in acc.into_iter().enumerate() {
-                    let jk = j + k;
-                    let x = &row_i[lead..jk + w - i];
-                    let y = &above[jk * s + j0 + w - jk..jk * s + w];
-                    let d = dot_from(a, n4 / 4, x, y);
-                    row_i[jk + w - i] = (row_i[jk + w - i] - d) * inv[jk];
+                    entry(row_i, j + k, a, n4 / 4);
                 }
                 j += 4;
             }
             for jk in j..i {
-                let x = &row_i[lead..jk + w - i];
-                let y = &above[jk * s + j0 + w - jk..jk * s + w];
-                let d = dot(x, y);
-                row_i[jk + w - i] = (row_i[jk + w - i] - d) * inv[jk];
+                entry(row_i, jk, f64x4::ZERO, 0);
             }
             let acc = row_i[w] - dot(&row_i[lead..w], &row_i[lead..w]);
             if !(acc > 0.0 && acc.is_finite()) {
@@ -443,12 +451,8 @@ mod tests {
     fn band_one_at_a_time(h: &Bordered, lm: Real) -> Vec<Real> {
         let (m, w) = (h.m, h.w);
         let s = w + 1;
-        let mut l = h.band.clone();
+        let mut l = h.damped_band(lm);
         let mut inv = vec![0.0; m];
-        for i in 0..m {
-            let d = l[i * s + w];
-            l[i * s + w] = d + lm * d.max(1e-12);
-        }
         for i in 0..m {
             let j0 = i.saturating_sub(w);
             for j in j0..=i {

@@ -374,14 +374,21 @@ impl DetectionMap {
     /// The information of point `k` up to date.
     fn current_info(&self, k: usize) -> Real {
         if self.stale[k] {
-            let new = profiled(
-                &self.sums[k * SUMS..(k + 1) * SUMS],
-                self.cfg.background_variation,
-            );
-            (self.info[k] + new - self.approx[k]).max(0.0)
+            self.up_to_date(k).0
         } else {
             self.info[k]
         }
+    }
+
+    /// Point `k`'s information and local approximation from its sums as
+    /// they stand: the increment of the approximation since it was last
+    /// profiled, added to the information.
+    fn up_to_date(&self, k: usize) -> (Real, Real) {
+        let new = profiled(
+            &self.sums[k * SUMS..(k + 1) * SUMS],
+            self.cfg.background_variation,
+        );
+        ((self.info[k] + new - self.approx[k]).max(0.0), new)
     }
 
     pub fn config(&self) -> &DetectionConfig {
@@ -576,12 +583,7 @@ impl DetectionMap {
         self.least_stale = Real::INFINITY;
         for k in 0..self.info.len() {
             if self.stale[k] {
-                let new = profiled(
-                    &self.sums[k * SUMS..(k + 1) * SUMS],
-                    self.cfg.background_variation,
-                );
-                self.info[k] = (self.info[k] + new - self.approx[k]).max(0.0);
-                self.approx[k] = new;
+                (self.info[k], self.approx[k]) = self.up_to_date(k);
                 self.stale[k] = false;
             }
         }

@@ -161,10 +161,10 @@ pub struct SurveyRun {
     /// Every iteration's record, or only the last one when the run kept
     /// no history ([`SurveyObserver::keeps_history`]).
     pub records: Vec<IterationRecord>,
-    /// The number of iterations and the iterations per planner mode, when
+    /// The iterations per planner mode (their sum: the iterations), when
     /// `records` does not hold every iteration.
     #[serde(default)]
-    pub counted: Option<(usize, Vec<(Mode, usize)>)>,
+    pub counted: Option<Vec<(Mode, usize)>>,
     pub measurements: Vec<Measurement>,
     pub scores: Vec<IterationScore>,
     /// Stopped by the iteration cap before every cell was visited.
@@ -429,7 +429,9 @@ impl SurveyRun {
     }
 
     pub fn iterations(&self) -> usize {
-        self.counted.as_ref().map_or(self.records.len(), |c| c.0)
+        self.counted
+            .as_ref()
+            .map_or(self.records.len(), |c| c.iter().map(|m| m.1).sum())
     }
 
     pub fn metrics(&self) -> RunMetrics {
@@ -451,7 +453,7 @@ impl SurveyRun {
 
     /// Iterations per planner mode.
     pub fn mode_counts(&self) -> Vec<(Mode, usize)> {
-        if let Some((_, modes)) = &self.counted {
+        if let Some(modes) = &self.counted {
             return modes.clone();
         }
         let mut out: Vec<(Mode, usize)> = Vec::new();
@@ -950,7 +952,7 @@ pub fn replay(
         start_vertex: None,
         no_sources,
         records,
-        counted: (!keep).then_some((measurements.len(), modes)),
+        counted: (!keep).then_some(modes),
         measurements: measurements.to_vec(),
         scores,
         capped: false,

@@ -10,7 +10,9 @@ use radloc_filter::RefineConfig;
 use radloc_filter::refine::Problem;
 use radloc_planner::active::ActivePlanner;
 use radloc_sim::engine::Engine;
-use radloc_sim::survey::{ActiveOptions, NoObserver, RunSeed, run_active, run_systematic};
+use radloc_sim::survey::{
+    ActiveOptions, NoObserver, RunSeed, SurveyRun, run_active, run_systematic,
+};
 use rand::RngExt;
 
 fn refined_site() -> Scenario {
@@ -91,24 +93,24 @@ fn refined_estimate_is_the_best_of_random_restarts() {
     }
 }
 
+/// An active survey of `s` from a start drawn from `seed`, with `s`'s planner.
+fn active(s: &Scenario, seed: RunSeed) -> SurveyRun {
+    let opts = ActiveOptions {
+        seed,
+        no_sources: false,
+        start_vertex: None,
+    };
+    let planner = Box::new(ActivePlanner::from_params(&s.planner));
+    run_active(s, &opts, planner, &mut NoObserver).unwrap()
+}
+
 #[test]
 fn refinement_keeps_the_weak_source_in_active_surveys() {
     // The paper's filter ends with S3 in about 57 % of active surveys; the
     // same surveys refined keep it in every one of these eight.
     let s = refined_site();
     for run in 0..8 {
-        let opts = ActiveOptions {
-            seed: RunSeed { seed: 21, run },
-            no_sources: false,
-            start_vertex: None,
-        };
-        let out = run_active(
-            &s,
-            &opts,
-            Box::new(ActivePlanner::from_params(&s.planner)),
-            &mut NoObserver,
-        )
-        .unwrap();
+        let out = active(&s, RunSeed { seed: 21, run });
         let m = out.metrics();
         for src in &m.sources {
             assert!(
@@ -140,18 +142,8 @@ fn the_detection_stops_last_refinement_is_the_end_of_the_survey() {
     .unwrap();
     let cfg = RefineConfig::from_scenario(&s);
     for run in 0..3 {
-        let opts = ActiveOptions {
-            seed: RunSeed { seed: 8, run },
-            no_sources: false,
-            start_vertex: None,
-        };
-        let out = run_active(
-            &s,
-            &opts,
-            Box::new(ActivePlanner::from_params(&s.planner)),
-            &mut NoObserver,
-        )
-        .unwrap();
+        let seed = RunSeed { seed: 8, run };
+        let out = active(&s, seed);
         assert!(
             out.completed,
             "run {run} did not stop by the detection limit"
@@ -166,7 +158,7 @@ fn the_detection_stops_last_refinement_is_the_end_of_the_survey() {
         // these measurements and this estimate only.
         let mut engine = Engine::new(
             &s,
-            opts.seed.rng(Stream::Filter),
+            seed.rng(Stream::Filter),
             Some(Box::new(ActivePlanner::from_params(&s.planner))),
         );
         let mut o = None;
