@@ -744,7 +744,10 @@ mod tests {
 
     #[test]
     fn with_an_engine_map_the_layer_at_k_is_that_map_as_it_stood_at_k() {
-        let (s, run, obs) = detection_layer_run(&["survey.stop=detection"]);
+        // The engine's map takes the filter's own estimate; without the
+        // confirmation the records hold that estimate.
+        let (s, run, obs) =
+            detection_layer_run(&["survey.stop=detection", "filter.confirm_move=0"]);
         assert!(radloc_sim::engine::uses_detection_map(&s));
         let h = s.detector.height;
         for snap in &obs.snapshots {

@@ -16,6 +16,7 @@
 
 pub mod align;
 pub mod bordered;
+pub mod confirm;
 pub mod detection;
 pub mod estimate;
 pub mod filter;

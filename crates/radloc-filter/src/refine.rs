@@ -213,15 +213,21 @@ pub fn reading_variance(rate: Real, tau: Real, dt: Real, white_var: Real) -> Rea
 /// deviation: sources and background hills change slowly along the path),
 /// halved, less the counting variance of the median reading; never below 0.
 pub fn white_noise_variance(ms: &[Measurement], tau: Real, dt: Real) -> Real {
-    if ms.len() < 8 {
+    let cps: Vec<Real> = ms.iter().map(|m| m.cps).collect();
+    white_noise_variance_of(&cps, tau, dt)
+}
+
+/// [`white_noise_variance`] of the readings' rates `cps` (cps), in order.
+pub fn white_noise_variance_of(cps: &[Real], tau: Real, dt: Real) -> Real {
+    if cps.len() < 8 {
         return 0.0;
     }
-    let mut d: Vec<Real> = ms.windows(2).map(|w| w[1].cps - w[0].cps).collect();
+    let mut d: Vec<Real> = cps.windows(2).map(|w| w[1] - w[0]).collect();
     let med_d = median(&mut d);
     let mut dev: Vec<Real> = d.iter().map(|x| (x - med_d).abs()).collect();
     let mad = median(&mut dev) * 1.482_602_218_505_602;
     let noise = 0.5 * mad * mad;
-    let mut z: Vec<Real> = ms.iter().map(|m| m.cps).collect();
+    let mut z = cps.to_vec();
     let med_z = median(&mut z);
     let counting = reading_variance(med_z, tau, dt, 0.0);
     (noise - counting).max(0.0)

@@ -9,6 +9,7 @@ use radloc_core::measurement::Measurement;
 use radloc_core::physics::Source;
 use radloc_core::rng::RadRng;
 use radloc_core::scenario::{Scenario, StopRule};
+use radloc_filter::confirm::{ConfirmConfig, Confirmer};
 use radloc_filter::{
     DetectionConfig, DetectionMap, Estimate, FilterConfig, FilterError, ParticleFilter,
     RefineConfig, Refined, StepInfo, refine,
@@ -124,6 +125,8 @@ pub struct Engine {
     exhausted: bool,
     refine_cfg: RefineConfig,
     confirm: Confirm,
+    /// The readings' check of the reported estimate (`filter.confirm_move`).
+    confirmer: Option<Confirmer>,
 }
 
 impl Engine {
@@ -149,6 +152,7 @@ impl Engine {
             exhausted: false,
             refine_cfg: RefineConfig::from_scenario(scenario),
             confirm: Confirm::default(),
+            confirmer: ConfirmConfig::from_scenario(scenario).map(Confirmer::new),
         }
     }
 
@@ -298,6 +302,11 @@ impl Engine {
         &self.visits
     }
 
+    /// The check the reported estimate gets, if any.
+    pub fn confirm_config(&self) -> Option<ConfirmConfig> {
+        self.confirmer.as_ref().map(|c| *c.config())
+    }
+
     pub fn planner_name(&self) -> Option<&str> {
         self.planner.as_deref().map(|p| p.name())
     }
@@ -378,6 +387,13 @@ impl Engine {
             })
         });
         self.exhausted = decision.as_ref().is_some_and(|d| d.exhausted);
+        // What the engine decided by is the filter's estimate; what it
+        // reports is that estimate checked against the readings.
+        let mut estimate = estimate;
+        if let Some(c) = self.confirmer.as_mut() {
+            c.push(z);
+            c.confirm(&mut estimate);
+        }
         Ok(Outcome {
             info,
             estimate,

@@ -206,7 +206,9 @@ pub struct EndScore {
     /// Estimated − true mean background (cps).
     pub background_error: Real,
     /// With the refinement: the same figures by the filter's own final
-    /// estimate (what `filter.method = "paper"` ends the same survey with).
+    /// estimate, its validity confirmed by the readings when
+    /// `filter.confirm_move` > 0 (without it, what `filter.method =
+    /// "paper"` ends the same survey with).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub filter: Option<Box<FilterEnd>>,
 }
@@ -770,15 +772,23 @@ fn replay_apart(
     use std::sync::{Arc, mpsc};
     type Job = (Arc<radloc_filter::ParticleSet>, u64, Vec<Real>);
     let valid_variance = engine.filter().config().params.valid_variance;
+    let mut confirmer = engine
+        .confirm_config()
+        .map(radloc_filter::confirm::Confirmer::new);
     let (job_tx, job_rx) = mpsc::sync_channel::<Job>(APART_DEPTH);
     // Unbounded: the estimator never waits for the filter's thread.
     let (est_tx, est_rx) = mpsc::channel::<(Estimate, Vec<Real>)>();
     std::thread::scope(|scope| {
         let estimator = move || {
             let mut cache = ReferenceMatch::default();
-            for (ps, epoch, w) in job_rx {
-                let e = estimate_with(&ps, &w, valid_variance, Some((epoch, &mut cache)));
+            for (k, (ps, epoch, w)) in job_rx.into_iter().enumerate() {
+                let mut e = estimate_with(&ps, &w, valid_variance, Some((epoch, &mut cache)));
                 drop(ps);
+                // The engine's step confirms its estimate the same way.
+                if let Some(c) = confirmer.as_mut() {
+                    c.push(&measurements[k]);
+                    c.confirm(&mut e);
+                }
                 if est_tx.send((e, w)).is_err() {
                     break;
                 }

@@ -165,3 +165,49 @@ fn a_replay_without_history_ends_as_one_with_it() {
     assert_eq!(lean.refined, full.refined);
     assert_eq!(lean.end, full.end);
 }
+
+#[test]
+fn the_reported_estimate_is_the_filters_with_validity_checked_by_the_readings() {
+    // The same survey with and without the confirmation: the same filter
+    // (sources, intensities, variances), the validity only taken away,
+    // and fewer false positives for it. The reversed order, where the
+    // filter claims most falsely.
+    let s = site();
+    let off = Scenario::load(
+        None,
+        &[
+            "filter.particles=2000".into(),
+            "filter.confirm_move=0".into(),
+        ],
+    )
+    .unwrap();
+    let paper = Scenario::load(None, &["filter.method=paper".into()]).unwrap();
+    assert!(radloc_filter::confirm::ConfirmConfig::from_scenario(&s).is_some());
+    assert!(radloc_filter::confirm::ConfirmConfig::from_scenario(&off).is_none());
+    assert!(radloc_filter::confirm::ConfirmConfig::from_scenario(&paper).is_none());
+    let seed = RunSeed { seed: 5, run: 4 };
+    let ms = radloc_sim::survey::reversed(&simulate_systematic(&s, seed, false));
+    let kind = PlannerKind::SystematicReversed;
+    let on = replay(&s, &ms, seed, kind, false, &mut NoObserver).unwrap();
+    let base = replay(&off, &ms, seed, kind, false, &mut NoObserver).unwrap();
+    let mut demoted = 0;
+    for (a, b) in on.records.iter().zip(&base.records) {
+        assert_eq!(a.sources.len(), b.sources.len());
+        for (x, y) in a.sources.iter().zip(&b.sources) {
+            assert_eq!(
+                (x.x, x.y, x.intensity, x.var_x),
+                (y.x, y.y, y.intensity, y.var_x)
+            );
+            assert!(!x.valid || y.valid, "validity only taken away");
+            demoted += usize::from(y.valid && !x.valid);
+        }
+    }
+    let fp = |r: &radloc_sim::survey::SurveyRun| -> usize {
+        r.scores[..r.scores.len() - 1]
+            .iter()
+            .map(|s| s.false_positives)
+            .sum()
+    };
+    assert!(demoted > 0);
+    assert!(fp(&on) < fp(&base), "{} against {}", fp(&on), fp(&base));
+}

@@ -98,21 +98,34 @@ fn threads_shards_and_resume_agree() {
 
 #[test]
 fn the_filter_alone_rows_are_the_paper_methods_end_of_the_same_surveys() {
+    // Without the confirmation the filter-alone rows are the paper's end;
+    // with it (the default) they hold at most as many sources and false
+    // positives, the surveys being the same.
     let spec = spec();
     let jobs = spec.jobs();
-    let with = |method: &str| {
+    let with = |method: &str, confirm: &str| {
         let s = Scenario::load(
             None,
             &[
                 "filter.particles=400".into(),
                 format!("filter.method=\"{method}\""),
+                format!("filter.confirm_move={confirm}"),
             ],
         )
         .unwrap();
         study_stats(&execute(&s, &spec, &jobs, &factory, 2, &|_| {}).unwrap())
     };
-    let refined = with("refined");
-    let paper = with("paper");
+    let refined = with("refined", "0");
+    let paper = with("paper", "1");
+    let confirmed = with("refined", "1");
+    for (c, p) in confirmed.iter().zip(&paper) {
+        let f = c.filter_end.as_ref().expect("the filter's end");
+        for (k, s) in p.sources.iter().enumerate() {
+            assert!(f.localized_at_end_pct[k] <= s.localized_at_end_pct);
+        }
+        assert!(f.final_false_positives <= p.final_false_positives);
+        assert_eq!(c.total_iterations, p.total_iterations);
+    }
     assert_eq!(refined.len(), paper.len());
     let mut compared = 0;
     for (r, p) in refined.iter().zip(&paper) {

@@ -175,6 +175,14 @@ pub const KEYS: &[TableDoc] = &[
                 "kernel",
                 "Variance of the likelihood kernel: \"paper\" (κλ'/Δt, eq. 8) or \"reading\" (κ·ν/Δt, the reading's own).",
             ),
+            (
+                "confirm_move",
+                "During the survey a valid hypothesis is reported valid only when a local fit of the readings within 6 m lands within this distance (m) of it (0: the filter's validity alone; ignored with method = \"paper\").",
+            ),
+            (
+                "confirm_sd",
+                "... and pins its position to this standard deviation (m) or better.",
+            ),
         ],
     },
     TableDoc {

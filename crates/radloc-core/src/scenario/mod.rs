@@ -235,6 +235,11 @@ pub struct FilterParams {
     pub history_moves: usize,
     /// The variance of the likelihood kernel.
     pub kernel: KernelForm,
+    /// The local fit's largest move (m) from a hypothesis it confirms (0:
+    /// no confirmation).
+    pub confirm_move: Real,
+    /// The local fit's largest position sd (m) for a confirmation.
+    pub confirm_sd: Real,
 }
 
 impl FilterParams {
@@ -244,6 +249,18 @@ impl FilterParams {
         match self.method {
             FilterMethod::Paper => 0,
             FilterMethod::Refined => self.history_moves,
+        }
+    }
+
+    /// The confirmation the reported estimate gets: (largest move, largest
+    /// sd) in m under the refined method with `confirm_move` > 0; none
+    /// under the paper's.
+    pub fn confirmation(&self) -> Option<(Real, Real)> {
+        match self.method {
+            FilterMethod::Refined if self.confirm_move > 0.0 => {
+                Some((self.confirm_move, self.confirm_sd))
+            }
+            _ => None,
         }
     }
 
@@ -1077,6 +1094,8 @@ impl Scenario {
                     ));
                 }
             },
+            confirm_move: non_negative("filter.confirm_move", f.confirm_move)?,
+            confirm_sd: positive("filter.confirm_sd", f.confirm_sd)?,
         };
 
         let p = &raw.planner;

@@ -234,6 +234,13 @@ pub struct RawFilter {
     /// The variance of the likelihood kernel: "paper" (κλ'/Δt, the
     /// particle's expected rate) or "reading" (κ·ν/Δt, the reading's).
     pub kernel: String,
+    /// During the survey a hypothesis the filter holds valid is reported
+    /// valid only when a local fit of the readings about it lands within
+    /// this distance (m) of it (0: the filter's validity alone). Used only
+    /// with method = "refined".
+    pub confirm_move: f64,
+    /// ... and pins its position to this standard deviation (m) or better.
+    pub confirm_sd: f64,
 }
 
 impl Default for RawFilter {
@@ -259,6 +266,8 @@ impl Default for RawFilter {
             refine_min_gain: 12.0,
             history_moves: 0,
             kernel: "paper".into(),
+            confirm_move: 1.0,
+            confirm_sd: 0.5,
         }
     }
 }
