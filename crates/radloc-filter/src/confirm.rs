@@ -8,13 +8,15 @@
 //! position, intensity and a local background to the readings within
 //! [`WINDOW`] of it, the estimate's other sources held fixed, started at
 //! the hypothesis. The hypothesis stays valid when the fit lands within
-//! `max_move` of it and pins its position to `max_sd` (both axes).
+//! `max_move` of it, pins its position to `max_sd` (both axes) and finds
+//! its intensity within a factor of [`INTENSITY_RATIO`].
 //!
 //! Model of reading i (position p_i, detected rate ν_i):
 //! λ_i = b + L_i + e^s / (|p_i − (x, y)|² + D²), with L_i the other
 //! sources' rates, and its detected rate μ_i = λ_i e^(−λ_i τ). The fit
 //! minimises Σ (ν_i − μ_i)² / V_i with V_i the reading's variance
-//! ([`reading_variance`] at ν_i, with the series' white noise) by
+//! ([`crate::refine::reading_variance`] at ν_i, with the series' white
+//! noise) by
 //! Levenberg-Marquardt over (x, y, s, b); the sd of x and y are those of
 //! (JᵀV⁻¹J)⁻¹ at the fit.
 
