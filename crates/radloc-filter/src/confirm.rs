@@ -37,6 +37,9 @@ pub const MAX_READINGS: usize = 200;
 /// Fewest readings within the window for a check; with fewer the
 /// hypothesis is not confirmed.
 pub const MIN_READINGS: usize = 6;
+/// Two confirmed hypotheses whose fits lie closer than this (m) are one
+/// source.
+pub const SAME_SOURCE: Real = 1.0;
 /// Largest ratio between the fit's intensity and the hypothesis'.
 pub const INTENSITY_RATIO: Real = 2.0;
 /// Iterations of the fit.
@@ -57,16 +60,21 @@ pub struct ConfirmConfig {
     pub dead_time: Real,
     /// Sample period Δt (s).
     pub sample_period: Real,
+    /// Report a confirmed hypothesis at its local fit (position and
+    /// intensity); a second one whose fit lands within [`SAME_SOURCE`] of
+    /// an earlier one's is then not valid.
+    pub at_fit: bool,
 }
 
 impl ConfirmConfig {
     /// The scenario's confirmation, or None when it asks for none
     /// (`filter.confirm_move` = 0, or the paper's method).
     pub fn from_scenario(s: &radloc_core::scenario::Scenario) -> Option<Self> {
-        let (max_move, max_sd) = s.filter.confirmation()?;
+        let c = s.filter.confirmation()?;
         Some(Self {
-            max_move,
-            max_sd,
+            max_move: c.max_move,
+            max_sd: c.max_sd,
+            at_fit: c.at_fit,
             height: s.detector.height,
             dead_time: s.detector.dead_time,
             sample_period: s.detector.sample_period,
@@ -378,7 +386,16 @@ impl Confirmer {
                     .push((at, Vector4::new(c.x, c.y, c.intensity.ln(), c.background)));
             }
             est.sources[j].valid = ok;
-            kept += usize::from(ok);
+            if let (true, true, Some(c)) = (ok, self.cfg.at_fit, check) {
+                let fit = Point::new(c.x, c.y);
+                let seen = est.sources[..j]
+                    .iter()
+                    .any(|s| s.valid && Point::new(s.x, s.y).dist(fit) < SAME_SOURCE);
+                let s = &mut est.sources[j];
+                (s.x, s.y, s.intensity) = (c.x, c.y, c.intensity);
+                s.valid = !seen;
+            }
+            kept += usize::from(est.sources[j].valid);
         }
         std::mem::swap(&mut self.previous, &mut self.current);
         kept
@@ -509,6 +526,7 @@ mod tests {
         ConfirmConfig {
             max_move: 1.0,
             max_sd: 0.5,
+            at_fit: false,
             height: 0.5,
             dead_time: 2e-5,
             sample_period: 1.0,
@@ -682,6 +700,44 @@ mod tests {
             let v = crate::refine::reading_variance(z.cps.max(1.0), 2e-5, 1.0, c.white_variance());
             assert_eq!((c.counting[i] + c.white_variance()).max(1e-6), v);
         }
+    }
+
+    #[test]
+    fn at_the_fit_a_confirmed_hypothesis_is_reported_where_the_readings_put_it() {
+        let ms = readings(5000.0);
+        let mut c = Confirmer::new(ConfirmConfig {
+            at_fit: true,
+            ..cfg()
+        });
+        for z in &ms {
+            c.push(z);
+        }
+        let mut e = hypothesis(5.3, 4.8, 4000.0);
+        assert_eq!(c.confirm(&mut e), 1);
+        let s = e.sources[0];
+        assert!(
+            (s.x - 5.0).abs() < 1e-6 && (s.y - 5.0).abs() < 1e-6,
+            "{s:?}"
+        );
+        assert!((s.intensity - 5000.0).abs() < 1e-3);
+        // The filter's variances stay.
+        assert_eq!((s.var_x, s.var_y), (0.1, 0.1));
+        // Two hypotheses of one source, each holding half of it: both fits
+        // land on it, the second is the same source.
+        let mut e = hypothesis(5.3, 4.8, 2500.0);
+        e.sources.push(EstimatedSource {
+            x: 4.8,
+            y: 5.3,
+            ..e.sources[0]
+        });
+        assert_eq!(c.confirm(&mut e), 1);
+        assert!(e.sources[0].valid && !e.sources[1].valid, "{:?}", e.sources);
+        let (a, b) = (&e.sources[0], &e.sources[1]);
+        assert!(Point::new(a.x, a.y).dist(Point::new(b.x, b.y)) < SAME_SOURCE);
+        // Not confirmed: left where the filter put it.
+        let mut e = hypothesis(7.5, 5.0, 5000.0);
+        assert_eq!(c.confirm(&mut e), 0);
+        assert_eq!((e.sources[0].x, e.sources[0].y), (7.5, 5.0));
     }
 
     #[test]

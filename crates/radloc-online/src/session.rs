@@ -394,21 +394,25 @@ impl Session {
     pub fn survey_run(&self) -> SurveyRun {
         let visits = self.engine.visits();
         let mut scores = self.scores.clone();
-        let last = (!self.records.is_empty()).then(|| self.engine.filter().peek_estimate());
+        // The refinement starts from the filter's own estimate; the filter
+        // alone's end is the last reported one.
+        let own = (!self.records.is_empty()).then(|| self.engine.filter().peek_estimate());
+        let last = own.as_ref().map(|_| &self.last_estimate);
         let (refined, end) = radloc_sim::survey::end_of_survey(
             &self.scenario,
             &self.measurements,
-            last.as_ref(),
+            last,
+            own.as_ref(),
             &mut scores,
             false,
-            last.as_ref()
+            own.as_ref()
                 .and_then(|l| self.engine.check_refinement_of(&self.measurements, l)),
         );
         let detection_limit = radloc_sim::survey::final_detection(
             &self.scenario,
             &self.measurements,
             refined.as_ref(),
-            last.as_ref(),
+            last,
         );
         SurveyRun {
             planner: PlannerKind::Active,

@@ -80,7 +80,13 @@ use radloc_planner::{Decision, Map, Planner, Visits, World};
 #[derive(Debug, Clone)]
 pub struct Outcome {
     pub info: StepInfo,
+    /// The estimate the survey reports (checked by the readings when
+    /// `filter.confirm_move` > 0).
     pub estimate: Estimate,
+    /// The filter's own estimate, when the reported one was checked: what
+    /// the engine decided by and what the refinement at the end starts
+    /// from (None: `estimate` is it).
+    pub filter_estimate: Option<Estimate>,
     /// Free cell of the measurement, if any.
     pub cell: Option<usize>,
     /// The next command, when a planner is attached.
@@ -336,10 +342,15 @@ impl Engine {
 
     /// The outcome [`Engine::step`] would have given, from the part of
     /// [`Engine::step_filter`] and the iteration's estimate.
-    pub fn outcome_of(step: StepApart, estimate: Estimate) -> Outcome {
+    pub fn outcome_of(
+        step: StepApart,
+        estimate: Estimate,
+        filter_estimate: Option<Estimate>,
+    ) -> Outcome {
         Outcome {
             info: step.info,
             estimate,
+            filter_estimate,
             cell: step.cell,
             decision: None,
             all_visited: step.all_visited,
@@ -390,13 +401,16 @@ impl Engine {
         // What the engine decided by is the filter's estimate; what it
         // reports is that estimate checked against the readings.
         let mut estimate = estimate;
+        let mut filter_estimate = None;
         if let Some(c) = self.confirmer.as_mut() {
+            filter_estimate = Some(estimate.clone());
             c.push(z);
             c.confirm(&mut estimate);
         }
         Ok(Outcome {
             info,
             estimate,
+            filter_estimate,
             cell,
             decision,
             all_visited,

@@ -253,13 +253,17 @@ impl FinalEstimate {
 /// The end of a survey: the refinement when `filter.method` asks for it
 /// (replacing the final iteration's score by the refined estimate's), and
 /// the final estimate's intensities and background against the truth.
-/// `made`: the refinement of exactly these measurements from `last`, when
-/// already made (the detection stop's last check,
+/// `last` is the final reported estimate (the filter alone's end), `start`
+/// the filter's own final estimate the refinement starts from (the same
+/// unless the reported one was checked by the readings; None: `last`).
+/// `made`: the refinement of exactly these measurements from `start`,
+/// when already made (the detection stop's last check,
 /// [`Engine::check_refinement_of`]); `None` to compute it.
 pub fn end_of_survey(
     scenario: &Scenario,
     measurements: &[Measurement],
     last: Option<&Estimate>,
+    start: Option<&Estimate>,
     scores: &mut [IterationScore],
     no_sources: bool,
     made: Option<Option<Refined>>,
@@ -267,15 +271,16 @@ pub fn end_of_survey(
     let Some(last) = last else {
         return (None, EndScore::default());
     };
+    let start = start.unwrap_or(last);
     let refined = match scenario.filter.method {
         FilterMethod::Paper => None,
         FilterMethod::Refined if made.is_some() => made.flatten(),
         FilterMethod::Refined => {
-            let starts = last.as_sources();
+            let starts = start.as_sources();
             refine(
                 &RefineConfig::from_scenario(scenario),
                 measurements,
-                last.background,
+                start.background,
                 &starts,
             )
         }
@@ -606,6 +611,7 @@ pub fn run_active(
     let mut violations = 0;
     let mut completed = false;
     let mut last_estimate = None;
+    let mut last_own = None;
     for it in 0..cap {
         let cps = site.reading(pose.position(), &mut noise);
         let z = Measurement {
@@ -629,6 +635,7 @@ pub fn run_active(
             last: o.done || it + 1 == cap,
         });
         records.push(rec);
+        last_own = o.filter_estimate;
         last_estimate = Some(o.estimate);
         if o.done {
             completed = true;
@@ -641,13 +648,14 @@ pub fn run_active(
         }
         pose = arc(pose, d.command.v, d.command.omega, dt);
     }
-    let made = last_estimate
-        .as_ref()
-        .and_then(|l| engine.check_refinement_of(&measurements, l));
+    // The refinement starts from the filter's own estimate.
+    let start = last_own.as_ref().or(last_estimate.as_ref());
+    let made = start.and_then(|l| engine.check_refinement_of(&measurements, l));
     let (refined, end) = end_of_survey(
         scenario,
         &measurements,
         last_estimate.as_ref(),
+        start,
         &mut scores,
         opts.no_sources,
         made,
@@ -777,7 +785,7 @@ fn replay_apart(
         .map(radloc_filter::confirm::Confirmer::new);
     let (job_tx, job_rx) = mpsc::sync_channel::<Job>(APART_DEPTH);
     // Unbounded: the estimator never waits for the filter's thread.
-    let (est_tx, est_rx) = mpsc::channel::<(Estimate, Vec<Real>)>();
+    let (est_tx, est_rx) = mpsc::channel::<((Estimate, Option<Estimate>), Vec<Real>)>();
     std::thread::scope(|scope| {
         let estimator = move || {
             let mut cache = ReferenceMatch::default();
@@ -785,11 +793,13 @@ fn replay_apart(
                 let mut e = estimate_with(&ps, &w, valid_variance, Some((epoch, &mut cache)));
                 drop(ps);
                 // The engine's step confirms its estimate the same way.
+                let mut own = None;
                 if let Some(c) = confirmer.as_mut() {
+                    own = Some(e.clone());
                     c.push(&measurements[k]);
                     c.confirm(&mut e);
                 }
-                if est_tx.send((e, w)).is_err() {
+                if est_tx.send(((e, own), w)).is_err() {
                     break;
                 }
             }
@@ -806,7 +816,7 @@ fn replay_apart(
         let mut spare: Vec<Vec<Real>> = Vec::new();
         let mut fallbacks = 0;
         let mut done = 0;
-        let mut take = |e: Estimate,
+        let mut take = |(e, own): (Estimate, Option<Estimate>),
                         w: Vec<Real>,
                         engine: &Engine,
                         observer: &mut dyn SurveyObserver,
@@ -820,7 +830,7 @@ fn replay_apart(
                 engine,
                 observer,
                 done,
-                Engine::outcome_of(step, e),
+                Engine::outcome_of(step, e, own),
                 trajectory,
             );
             done += 1;
@@ -880,6 +890,7 @@ pub fn replay(
     let mut scores = Vec::new();
     let mut trajectory = Vec::new();
     let mut last_estimate = None;
+    let mut last_own = None;
     let mut fallbacks_apart = 0;
     let mut modes = Vec::new();
     let pose_of = |z: &Measurement| Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
@@ -904,6 +915,7 @@ pub fn replay(
             records.clear();
         }
         records.push(rec);
+        last_own = o.filter_estimate;
         last_estimate = Some(o.estimate);
     };
     // A second thread pays only when a core is free for it: not inside a
@@ -933,13 +945,13 @@ pub fn replay(
             finish(&engine, observer, k, o, &trajectory);
         }
     }
-    let made = last_estimate
-        .as_ref()
-        .and_then(|l| engine.check_refinement_of(measurements, l));
+    let start = last_own.as_ref().or(last_estimate.as_ref());
+    let made = start.and_then(|l| engine.check_refinement_of(measurements, l));
     let (refined, end) = end_of_survey(
         scenario,
         measurements,
         last_estimate.as_ref(),
+        start,
         &mut scores,
         no_sources,
         made,

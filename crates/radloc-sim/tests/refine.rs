@@ -148,14 +148,10 @@ fn the_detection_stops_last_refinement_is_the_end_of_the_survey() {
             out.completed,
             "run {run} did not stop by the detection limit"
         );
-        let last = out.records.last().unwrap().estimate();
-        let fresh =
-            radloc_filter::refine(&cfg, &out.measurements, last.background, &last.as_sources());
         let end = out.refined.as_ref().expect("the default method refines");
-        assert_eq!(Some(end), fresh.as_ref(), "run {run}");
         assert!(!end.sources.is_empty(), "run {run}");
         // The same survey stepped again: the engine holds that fit, for
-        // these measurements and this estimate only.
+        // these measurements and the filter's own final estimate only.
         let mut engine = Engine::new(
             &s,
             seed.rng(Stream::Filter),
@@ -165,8 +161,16 @@ fn the_detection_stops_last_refinement_is_the_end_of_the_survey() {
         for (z, rec) in out.measurements.iter().zip(&out.records) {
             o = Some(engine.step(z, rec.pose).unwrap());
         }
-        let o = o.unwrap();
+        let mut o = o.unwrap();
         assert!(o.done, "run {run}");
+        // The reported estimate is the run's last record; the refinement
+        // starts from the filter's own.
+        assert_eq!(o.estimate, out.records.last().unwrap().estimate());
+        let own = o.filter_estimate.take().expect("the default confirms");
+        let fresh =
+            radloc_filter::refine(&cfg, &out.measurements, own.background, &own.as_sources());
+        assert_eq!(Some(end), fresh.as_ref(), "run {run}");
+        o.estimate = own;
         let held = engine.check_refinement_of(&out.measurements, &o.estimate);
         assert_eq!(
             held.as_ref().map(Option::as_ref),

@@ -168,19 +168,17 @@ fn a_replay_without_history_ends_as_one_with_it() {
 
 #[test]
 fn the_reported_estimate_is_the_filters_with_validity_checked_by_the_readings() {
-    // The same survey with and without the confirmation: the same filter
-    // (sources, intensities, variances), the validity only taken away,
-    // and fewer false positives for it. The reversed order, where the
-    // filter claims most falsely.
+    // The same survey with and without the confirmation: reported at the
+    // filter's position, the same filter (sources, intensities,
+    // variances), the validity only taken away, and fewer false positives
+    // for it; reported at the fit (the default), a confirmed source moved
+    // to its fit. The reversed order, where the filter claims most falsely.
     let s = site();
-    let off = Scenario::load(
-        None,
-        &[
-            "filter.particles=2000".into(),
-            "filter.confirm_move=0".into(),
-        ],
-    )
-    .unwrap();
+    let load = |extra: &str| {
+        Scenario::load(None, &["filter.particles=2000".into(), extra.into()]).unwrap()
+    };
+    let off = load("filter.confirm_move=0");
+    let at_filter = load("filter.confirm_report=filter");
     let paper = Scenario::load(None, &["filter.method=paper".into()]).unwrap();
     assert!(radloc_filter::confirm::ConfirmConfig::from_scenario(&s).is_some());
     assert!(radloc_filter::confirm::ConfirmConfig::from_scenario(&off).is_none());
@@ -188,7 +186,13 @@ fn the_reported_estimate_is_the_filters_with_validity_checked_by_the_readings() 
     let seed = RunSeed { seed: 5, run: 4 };
     let ms = radloc_sim::survey::reversed(&simulate_systematic(&s, seed, false));
     let kind = PlannerKind::SystematicReversed;
-    let on = replay(&s, &ms, seed, kind, false, &mut NoObserver).unwrap();
+    let fp = |r: &radloc_sim::survey::SurveyRun| -> usize {
+        r.scores[..r.scores.len() - 1]
+            .iter()
+            .map(|s| s.false_positives)
+            .sum()
+    };
+    let on = replay(&at_filter, &ms, seed, kind, false, &mut NoObserver).unwrap();
     let base = replay(&off, &ms, seed, kind, false, &mut NoObserver).unwrap();
     let mut demoted = 0;
     for (a, b) in on.records.iter().zip(&base.records) {
@@ -202,12 +206,24 @@ fn the_reported_estimate_is_the_filters_with_validity_checked_by_the_readings() 
             demoted += usize::from(y.valid && !x.valid);
         }
     }
-    let fp = |r: &radloc_sim::survey::SurveyRun| -> usize {
-        r.scores[..r.scores.len() - 1]
-            .iter()
-            .map(|s| s.false_positives)
-            .sum()
-    };
     assert!(demoted > 0);
     assert!(fp(&on) < fp(&base), "{} against {}", fp(&on), fp(&base));
+    // At the fit: the same validity but for a second fit of one source;
+    // a confirmed source where its fit put it, the others where the
+    // filter put them.
+    let fit = replay(&s, &ms, seed, kind, false, &mut NoObserver).unwrap();
+    let mut moved = 0;
+    for (a, b) in fit.records.iter().zip(&on.records) {
+        for (x, y) in a.sources.iter().zip(&b.sources) {
+            assert!(!x.valid || y.valid);
+            assert_eq!(x.var_x, y.var_x);
+            if y.valid {
+                moved += usize::from((x.x, x.y) != (y.x, y.y));
+            } else {
+                assert_eq!((x.x, x.y, x.intensity), (y.x, y.y, y.intensity));
+            }
+        }
+    }
+    assert!(moved > 0);
+    assert!(fp(&fit) < fp(&base), "{} against {}", fp(&fit), fp(&base));
 }

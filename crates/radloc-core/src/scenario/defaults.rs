@@ -183,6 +183,10 @@ pub const KEYS: &[TableDoc] = &[
                 "confirm_sd",
                 "... and pins its position to this standard deviation (m) or better.",
             ),
+            (
+                "confirm_report",
+                "Where a confirmed source is reported during the survey: \"fit\" (the local fit's position and intensity) or \"filter\" (the filter's own).",
+            ),
         ],
     },
     TableDoc {

@@ -240,6 +240,20 @@ pub struct FilterParams {
     pub confirm_move: Real,
     /// The local fit's largest position sd (m) for a confirmation.
     pub confirm_sd: Real,
+    /// A confirmed hypothesis is reported at its local fit (else at the
+    /// filter's own position and intensity).
+    pub confirm_at_fit: bool,
+}
+
+/// The confirmation the reported estimate gets ([`FilterParams::confirmation`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Confirmation {
+    /// Largest move (m) of the local fit from the hypothesis.
+    pub max_move: Real,
+    /// Largest sd (m) of the fit's position.
+    pub max_sd: Real,
+    /// Report a confirmed hypothesis at its fit.
+    pub at_fit: bool,
 }
 
 impl FilterParams {
@@ -252,14 +266,15 @@ impl FilterParams {
         }
     }
 
-    /// The confirmation the reported estimate gets: (largest move, largest
-    /// sd) in m under the refined method with `confirm_move` > 0; none
-    /// under the paper's.
-    pub fn confirmation(&self) -> Option<(Real, Real)> {
+    /// The confirmation the reported estimate gets: under the refined
+    /// method with `confirm_move` > 0; none under the paper's.
+    pub fn confirmation(&self) -> Option<Confirmation> {
         match self.method {
-            FilterMethod::Refined if self.confirm_move > 0.0 => {
-                Some((self.confirm_move, self.confirm_sd))
-            }
+            FilterMethod::Refined if self.confirm_move > 0.0 => Some(Confirmation {
+                max_move: self.confirm_move,
+                max_sd: self.confirm_sd,
+                at_fit: self.confirm_at_fit,
+            }),
             _ => None,
         }
     }
@@ -1096,6 +1111,16 @@ impl Scenario {
             },
             confirm_move: non_negative("filter.confirm_move", f.confirm_move)?,
             confirm_sd: positive("filter.confirm_sd", f.confirm_sd)?,
+            confirm_at_fit: match f.confirm_report.as_str() {
+                "fit" => true,
+                "filter" => false,
+                o => {
+                    return Err(invalid(
+                        "filter.confirm_report",
+                        format!("filter.confirm_report must be \"fit\" or \"filter\", got {o:?}"),
+                    ));
+                }
+            },
         };
 
         let p = &raw.planner;

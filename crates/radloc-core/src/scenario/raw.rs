@@ -241,6 +241,9 @@ pub struct RawFilter {
     pub confirm_move: f64,
     /// ... and pins its position to this standard deviation (m) or better.
     pub confirm_sd: f64,
+    /// Where a confirmed hypothesis is reported: "fit" (the local fit's
+    /// position and intensity) or "filter" (the filter's own).
+    pub confirm_report: String,
 }
 
 impl Default for RawFilter {
@@ -268,6 +271,7 @@ impl Default for RawFilter {
             kernel: "paper".into(),
             confirm_move: 1.0,
             confirm_sd: 0.5,
+            confirm_report: "fit".into(),
         }
     }
 }
