@@ -227,3 +227,59 @@ fn the_reported_estimate_is_the_filters_with_validity_checked_by_the_readings() 
     assert!(moved > 0);
     assert!(fp(&fit) < fp(&base), "{} against {}", fp(&fit), fp(&base));
 }
+
+#[test]
+fn the_confirmation_changes_no_decision_of_an_active_survey() {
+    // The planner, the stop and the refinement take the filter's own
+    // estimate: with and without the confirmation an active survey takes
+    // the same path and ends with the same refined estimate and detection
+    // limit; only what it reports during the survey differs. The paper's
+    // planner and the detection planner with the detection stop.
+    use radloc_planner::active::ActivePlanner;
+    use radloc_sim::survey::{ActiveOptions, run_active};
+    let load = |extra: &[&str]| {
+        let mut set = vec!["filter.particles=2000".to_string()];
+        set.extend(extra.iter().map(|s| s.to_string()));
+        Scenario::load(None, &set).unwrap()
+    };
+    let detection = ["planner.kind=\"detection\"", "survey.stop=\"detection\""];
+    let cases = [
+        (load(&[]), load(&["filter.confirm_move=0"]), 2),
+        (
+            load(&detection),
+            load(&[detection[0], detection[1], "filter.confirm_move=0"]),
+            1,
+        ),
+    ];
+    let mut reported_differently = 0;
+    for (on, off, runs) in &cases {
+        for run in 0..*runs {
+            let opts = ActiveOptions {
+                seed: RunSeed { seed: 6, run },
+                no_sources: false,
+                start_vertex: None,
+            };
+            let go = |s: &Scenario| {
+                run_active(
+                    s,
+                    &opts,
+                    Box::new(ActivePlanner::from_params(&s.planner)),
+                    &mut NoObserver,
+                )
+                .unwrap()
+            };
+            let (a, b) = (go(on), go(off));
+            assert_eq!(a.measurements, b.measurements, "run {run}");
+            assert_eq!(a.refined, b.refined, "run {run}");
+            assert_eq!(a.detection_limit, b.detection_limit, "run {run}");
+            assert_eq!(a.stopped_by, b.stopped_by, "run {run}");
+            reported_differently += a
+                .records
+                .iter()
+                .zip(&b.records)
+                .filter(|(x, y)| x.sources != y.sources)
+                .count();
+        }
+    }
+    assert!(reported_differently > 0);
+}
