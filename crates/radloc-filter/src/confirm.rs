@@ -26,6 +26,7 @@ use nalgebra::{Matrix4, Vector4};
 use radloc_core::math::{Point, Real};
 use radloc_core::measurement::Measurement;
 use radloc_core::physics::paralyzable_count_variance;
+use radloc_core::scenario::Confirmation;
 use std::collections::HashMap;
 
 /// Radius (m) of the readings a hypothesis is checked against: where a
@@ -50,31 +51,25 @@ const LN_I_MAX: Real = 18.42;
 /// What a confirmation needs to know.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ConfirmConfig {
-    /// Largest distance (m) from the hypothesis to the fit.
-    pub max_move: Real,
-    /// Largest sd (m) of the fit's x and y.
-    pub max_sd: Real,
+    /// The scenario's rules: the fit's largest move and sd (m), and
+    /// whether a confirmed hypothesis is reported at its local fit
+    /// (position and intensity; a second one whose fit lands within
+    /// [`SAME_SOURCE`] of an earlier one's is then not valid).
+    pub rules: Confirmation,
     /// Detector height D (m).
     pub height: Real,
     /// Dead time τ (s).
     pub dead_time: Real,
     /// Sample period Δt (s).
     pub sample_period: Real,
-    /// Report a confirmed hypothesis at its local fit (position and
-    /// intensity); a second one whose fit lands within [`SAME_SOURCE`] of
-    /// an earlier one's is then not valid.
-    pub at_fit: bool,
 }
 
 impl ConfirmConfig {
     /// The scenario's confirmation, or None when it asks for none
     /// (`filter.confirm_move` = 0, or the paper's method).
     pub fn from_scenario(s: &radloc_core::scenario::Scenario) -> Option<Self> {
-        let c = s.filter.confirmation()?;
         Some(Self {
-            max_move: c.max_move,
-            max_sd: c.max_sd,
-            at_fit: c.at_fit,
+            rules: s.filter.confirmation()?,
             height: s.detector.height,
             dead_time: s.detector.dead_time,
             sample_period: s.detector.sample_period,
@@ -100,9 +95,10 @@ pub struct LocalCheck {
 impl LocalCheck {
     /// Whether the fit confirms a hypothesis at `at` of `intensity`.
     pub fn confirms(&self, at: Point, intensity: Real, cfg: &ConfirmConfig) -> bool {
-        Point::new(self.x, self.y).dist(at) <= cfg.max_move
-            && self.sd_x <= cfg.max_sd
-            && self.sd_y <= cfg.max_sd
+        let r = &cfg.rules;
+        Point::new(self.x, self.y).dist(at) <= r.max_move
+            && self.sd_x <= r.max_sd
+            && self.sd_y <= r.max_sd
             && self.intensity <= INTENSITY_RATIO * intensity
             && self.intensity * INTENSITY_RATIO >= intensity
     }
@@ -162,15 +158,6 @@ impl Confirmer {
 
     pub fn config(&self) -> &ConfirmConfig {
         &self.cfg
-    }
-
-    /// Readings so far.
-    pub fn len(&self) -> usize {
-        self.rates.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.rates.is_empty()
     }
 
     /// The white variance σ_w² (cps²) in use.
@@ -386,7 +373,7 @@ impl Confirmer {
                     .push((at, Vector4::new(c.x, c.y, c.intensity.ln(), c.background)));
             }
             est.sources[j].valid = ok;
-            if let (true, true, Some(c)) = (ok, self.cfg.at_fit, check) {
+            if let (true, true, Some(c)) = (ok, self.cfg.rules.at_fit, check) {
                 let fit = Point::new(c.x, c.y);
                 let seen = est.sources[..j]
                     .iter()
@@ -524,9 +511,11 @@ mod tests {
 
     fn cfg() -> ConfirmConfig {
         ConfirmConfig {
-            max_move: 1.0,
-            max_sd: 0.5,
-            at_fit: false,
+            rules: Confirmation {
+                max_move: 1.0,
+                max_sd: 0.5,
+                at_fit: false,
+            },
             height: 0.5,
             dead_time: 2e-5,
             sample_period: 1.0,
@@ -572,7 +561,11 @@ mod tests {
     }
 
     fn confirmer(ms: &[Measurement]) -> Confirmer {
-        let mut c = Confirmer::new(cfg());
+        confirmer_with(cfg(), ms)
+    }
+
+    fn confirmer_with(cfg: ConfirmConfig, ms: &[Measurement]) -> Confirmer {
+        let mut c = Confirmer::new(cfg);
         for z in ms {
             c.push(z);
         }
@@ -705,13 +698,9 @@ mod tests {
     #[test]
     fn at_the_fit_a_confirmed_hypothesis_is_reported_where_the_readings_put_it() {
         let ms = readings(5000.0);
-        let mut c = Confirmer::new(ConfirmConfig {
-            at_fit: true,
-            ..cfg()
-        });
-        for z in &ms {
-            c.push(z);
-        }
+        let mut rules = cfg().rules;
+        rules.at_fit = true;
+        let mut c = confirmer_with(ConfirmConfig { rules, ..cfg() }, &ms);
         let mut e = hypothesis(5.3, 4.8, 4000.0);
         assert_eq!(c.confirm(&mut e), 1);
         let s = e.sources[0];

@@ -396,8 +396,8 @@ impl Session {
         let mut scores = self.scores.clone();
         // The refinement starts from the filter's own estimate; the filter
         // alone's end is the last reported one.
-        let own = (!self.records.is_empty()).then(|| self.engine.filter().peek_estimate());
-        let last = own.as_ref().map(|_| &self.last_estimate);
+        let last = (!self.records.is_empty()).then_some(&self.last_estimate);
+        let own = last.map(|l| self.engine.own_estimate().unwrap_or_else(|| l.clone()));
         let (refined, end) = radloc_sim::survey::end_of_survey(
             &self.scenario,
             &self.measurements,

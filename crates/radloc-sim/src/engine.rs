@@ -81,12 +81,9 @@ use radloc_planner::{Decision, Map, Planner, Visits, World};
 pub struct Outcome {
     pub info: StepInfo,
     /// The estimate the survey reports (checked by the readings when
-    /// `filter.confirm_move` > 0).
+    /// `filter.confirm_move` > 0; the engine decides by the filter's own,
+    /// [`Engine::own_estimate`]).
     pub estimate: Estimate,
-    /// The filter's own estimate, when the reported one was checked: what
-    /// the engine decided by and what the refinement at the end starts
-    /// from (None: `estimate` is it).
-    pub filter_estimate: Option<Estimate>,
     /// Free cell of the measurement, if any.
     pub cell: Option<usize>,
     /// The next command, when a planner is attached.
@@ -313,6 +310,13 @@ impl Engine {
         self.confirmer.as_ref().map(|c| *c.config())
     }
 
+    /// The filter's own estimate now, when the reported one is checked by
+    /// the readings (None: the reported one is the filter's): what the
+    /// refinement at the end starts from.
+    pub fn own_estimate(&self) -> Option<Estimate> {
+        self.confirmer.as_ref().map(|_| self.filter.peek_estimate())
+    }
+
     pub fn planner_name(&self) -> Option<&str> {
         self.planner.as_deref().map(|p| p.name())
     }
@@ -342,15 +346,10 @@ impl Engine {
 
     /// The outcome [`Engine::step`] would have given, from the part of
     /// [`Engine::step_filter`] and the iteration's estimate.
-    pub fn outcome_of(
-        step: StepApart,
-        estimate: Estimate,
-        filter_estimate: Option<Estimate>,
-    ) -> Outcome {
+    pub fn outcome_of(step: StepApart, estimate: Estimate) -> Outcome {
         Outcome {
             info: step.info,
             estimate,
-            filter_estimate,
             cell: step.cell,
             decision: None,
             all_visited: step.all_visited,
@@ -401,16 +400,13 @@ impl Engine {
         // What the engine decided by is the filter's estimate; what it
         // reports is that estimate checked against the readings.
         let mut estimate = estimate;
-        let mut filter_estimate = None;
         if let Some(c) = self.confirmer.as_mut() {
-            filter_estimate = Some(estimate.clone());
             c.push(z);
             c.confirm(&mut estimate);
         }
         Ok(Outcome {
             info,
             estimate,
-            filter_estimate,
             cell,
             decision,
             all_visited,

@@ -611,7 +611,6 @@ pub fn run_active(
     let mut violations = 0;
     let mut completed = false;
     let mut last_estimate = None;
-    let mut last_own = None;
     for it in 0..cap {
         let cps = site.reading(pose.position(), &mut noise);
         let z = Measurement {
@@ -635,7 +634,6 @@ pub fn run_active(
             last: o.done || it + 1 == cap,
         });
         records.push(rec);
-        last_own = o.filter_estimate;
         last_estimate = Some(o.estimate);
         if o.done {
             completed = true;
@@ -649,7 +647,8 @@ pub fn run_active(
         pose = arc(pose, d.command.v, d.command.omega, dt);
     }
     // The refinement starts from the filter's own estimate.
-    let start = last_own.as_ref().or(last_estimate.as_ref());
+    let own = engine.own_estimate();
+    let start = own.as_ref().or(last_estimate.as_ref());
     let made = start.and_then(|l| engine.check_refinement_of(&measurements, l));
     let (refined, end) = end_of_survey(
         scenario,
@@ -785,7 +784,7 @@ fn replay_apart(
         .map(radloc_filter::confirm::Confirmer::new);
     let (job_tx, job_rx) = mpsc::sync_channel::<Job>(APART_DEPTH);
     // Unbounded: the estimator never waits for the filter's thread.
-    let (est_tx, est_rx) = mpsc::channel::<((Estimate, Option<Estimate>), Vec<Real>)>();
+    let (est_tx, est_rx) = mpsc::channel::<(Estimate, Vec<Real>)>();
     std::thread::scope(|scope| {
         let estimator = move || {
             let mut cache = ReferenceMatch::default();
@@ -793,13 +792,11 @@ fn replay_apart(
                 let mut e = estimate_with(&ps, &w, valid_variance, Some((epoch, &mut cache)));
                 drop(ps);
                 // The engine's step confirms its estimate the same way.
-                let mut own = None;
                 if let Some(c) = confirmer.as_mut() {
-                    own = Some(e.clone());
                     c.push(&measurements[k]);
                     c.confirm(&mut e);
                 }
-                if est_tx.send(((e, own), w)).is_err() {
+                if est_tx.send((e, w)).is_err() {
                     break;
                 }
             }
@@ -816,7 +813,7 @@ fn replay_apart(
         let mut spare: Vec<Vec<Real>> = Vec::new();
         let mut fallbacks = 0;
         let mut done = 0;
-        let mut take = |(e, own): (Estimate, Option<Estimate>),
+        let mut take = |e: Estimate,
                         w: Vec<Real>,
                         engine: &Engine,
                         observer: &mut dyn SurveyObserver,
@@ -830,7 +827,7 @@ fn replay_apart(
                 engine,
                 observer,
                 done,
-                Engine::outcome_of(step, e, own),
+                Engine::outcome_of(step, e),
                 trajectory,
             );
             done += 1;
@@ -890,7 +887,6 @@ pub fn replay(
     let mut scores = Vec::new();
     let mut trajectory = Vec::new();
     let mut last_estimate = None;
-    let mut last_own = None;
     let mut fallbacks_apart = 0;
     let mut modes = Vec::new();
     let pose_of = |z: &Measurement| Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
@@ -915,7 +911,6 @@ pub fn replay(
             records.clear();
         }
         records.push(rec);
-        last_own = o.filter_estimate;
         last_estimate = Some(o.estimate);
     };
     // A second thread pays only when a core is free for it: not inside a
@@ -945,7 +940,8 @@ pub fn replay(
             finish(&engine, observer, k, o, &trajectory);
         }
     }
-    let start = last_own.as_ref().or(last_estimate.as_ref());
+    let own = engine.own_estimate();
+    let start = own.as_ref().or(last_estimate.as_ref());
     let made = start.and_then(|l| engine.check_refinement_of(measurements, l));
     let (refined, end) = end_of_survey(
         scenario,

@@ -166,7 +166,7 @@ fn the_detection_stops_last_refinement_is_the_end_of_the_survey() {
         // The reported estimate is the run's last record; the refinement
         // starts from the filter's own.
         assert_eq!(o.estimate, out.records.last().unwrap().estimate());
-        let own = o.filter_estimate.take().expect("the default confirms");
+        let own = engine.own_estimate().expect("the default confirms");
         let fresh =
             radloc_filter::refine(&cfg, &out.measurements, own.background, &own.as_sources());
         assert_eq!(Some(end), fresh.as_ref(), "run {run}");
