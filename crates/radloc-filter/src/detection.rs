@@ -117,6 +117,10 @@ pub fn normal_quantile(p: Real) -> Real {
 }
 
 /// Nuisance terms of the local background: ρ·{1, u, v, u², uv, v²}.
+/// Exact points computed together by [`DetectionMap::correct`]: nearby
+/// points (consecutive in the grid's order) share each reading's field row.
+const EXACT_BLOCK: usize = 32;
+
 const NUISANCE: usize = 6;
 
 /// Running sums per point: 1 + 6 + 21.
@@ -640,7 +644,7 @@ impl DetectionMap {
     /// map may skip [`DetectionMap::add`] (and call
     /// [`DetectionMap::set_readings`]) and add them only if this fails.
     pub fn correct(&mut self, design: &BackgroundDesign, at: &[Point], rates: &[Real]) -> bool {
-        let n = at.len().min(rates.len()).min(design.rows.len());
+        let n = at.len().min(rates.len()).min(design.readings());
         if n == 0 || self.info.is_empty() {
             return false;
         }
@@ -649,13 +653,16 @@ impl DetectionMap {
         let w: Vec<Real> = (0..n).map(|i| self.reading_weight(rates[i])).collect();
         let mut mm = nalgebra::DMatrix::<Real>::zeros(m1, m1);
         let mut wsum = 0.0;
+        let mut row = Vec::new();
         for i in 0..n {
             let wi = w[i];
             if !(wi > 0.0 && at[i].x.is_finite() && at[i].y.is_finite()) {
                 continue;
             }
             wsum += wi;
-            let row = &design.rows[i];
+            row.clear();
+            design.for_each(i, at[i], |k, v| row.push((k, v)));
+            let row = &row;
             mm[(0, 0)] += wi;
             for &(k, v) in row {
                 mm[(0, 1 + k)] += wi * v;
@@ -682,9 +689,10 @@ impl DetectionMap {
         let stride = self.exact_stride(m1);
         let d2h = self.cfg.height * self.cfg.height;
         let r2 = self.cfg.cutoff * self.cfg.cutoff;
-        // Every exact point on its own (in parallel: each point's sums run
-        // over the readings in order, so the result is the same on any
-        // number of threads).
+        // The exact points in blocks of nearby ones (in parallel: each
+        // point's sums run over the readings in order, so the result is
+        // the same on any number of threads). A reading's field row is
+        // made once per block, only when it reaches a point of the block.
         let picked: Vec<usize> = (0..self.free.len())
             .filter(|&k| {
                 let g = self.free[k];
@@ -693,29 +701,54 @@ impl DetectionMap {
             })
             .collect();
         let exact_at: Vec<(usize, Real)> = picked
-            .par_iter()
-            .map_init(
-                || nalgebra::DVector::<Real>::zeros(m1),
-                |u, &k| {
-                    let p = self.centres[k];
-                    u.fill(0.0);
-                    let mut saa = 0.0;
-                    for r in 0..n {
-                        let d2 = at[r].dist2(p);
-                        if !(w[r] > 0.0 && d2 <= r2) {
+            .par_chunks(EXACT_BLOCK)
+            .flat_map_iter(|block| {
+                let pts: Vec<Point> = block.iter().map(|&k| self.centres[k]).collect();
+                let (mut lo, mut hi) = (pts[0], pts[0]);
+                for p in &pts {
+                    lo = Point::new(lo.x.min(p.x), lo.y.min(p.y));
+                    hi = Point::new(hi.x.max(p.x), hi.y.max(p.y));
+                }
+                let mut u = vec![0.0; pts.len() * m1];
+                let mut saa = vec![0.0; pts.len()];
+                let mut row: Vec<(usize, Real)> = Vec::new();
+                for r in 0..n {
+                    let a = at[r];
+                    // No point of the block within reach (the distance to
+                    // the block's box is at most that to any of its points).
+                    let dx = (lo.x - a.x).max(a.x - hi.x).max(0.0);
+                    let dy = (lo.y - a.y).max(a.y - hi.y).max(0.0);
+                    let finite = a.x.is_finite() && a.y.is_finite();
+                    if !(finite && w[r] > 0.0 && dx * dx + dy * dy <= r2) {
+                        continue;
+                    }
+                    let mut made = false;
+                    for (q, &p) in pts.iter().enumerate() {
+                        let d2 = a.dist2(p);
+                        if d2.is_nan() || d2 > r2 {
                             continue;
                         }
+                        if !made {
+                            row.clear();
+                            design.for_each(r, a, |b, v| row.push((b, v)));
+                            made = true;
+                        }
                         let gi = 1.0 / (d2 + d2h);
-                        saa += w[r] * gi * gi;
-                        u[0] += w[r] * gi;
-                        for &(b, v) in &design.rows[r] {
-                            u[1 + b] += w[r] * gi * v;
+                        saa[q] += w[r] * gi * gi;
+                        let uq = &mut u[q * m1..(q + 1) * m1];
+                        uq[0] += w[r] * gi;
+                        for &(b, v) in &row {
+                            uq[1 + b] += w[r] * gi * v;
                         }
                     }
-                    let y = l.solve_lower_triangular(u).unwrap_or_else(|| u.clone());
-                    (k, (saa - y.norm_squared()).max(0.0))
-                },
-            )
+                }
+                let l = &l;
+                block.iter().enumerate().map(move |(q, &k)| {
+                    let uq = nalgebra::DVector::from_column_slice(&u[q * m1..(q + 1) * m1]);
+                    let y = l.solve_lower_triangular(&uq).unwrap_or_else(|| uq.clone());
+                    (k, (saa[q] - y.norm_squared()).max(0.0))
+                })
+            })
             .collect();
         if exact_at.is_empty() {
             return false;
@@ -948,6 +981,88 @@ mod tests {
         let mut empty = DetectionMap::new(DetectionConfig::from_scenario(&s));
         assert!(!empty.correct(&design, &[], &[]));
         assert!(empty.limits().iter().all(|l| l.is_infinite()));
+    }
+
+    #[test]
+    fn the_exact_map_is_the_schur_complement_at_every_point() {
+        // A 20 m square with the background field on and a 4 m cutoff (so
+        // that blocks of points reach only some readings; the readings, on
+        // four rows at y ≤ 8.5 m, reach no point above 12.5 m): every
+        // point's information against S = S_aa − uᵀ M⁻¹ u made densely here.
+        let mut cfg = config(20.0);
+        cfg.cutoff = 4.0;
+        let ms: Vec<radloc_core::measurement::Measurement> = (0..90)
+            .map(|k| {
+                let t = k as Real;
+                radloc_core::measurement::Measurement {
+                    t,
+                    x: 0.5 + (t * 0.8) % 19.0,
+                    y: 1.0 + 2.5 * (t * 0.8 / 19.0).floor(),
+                    heading: None,
+                    cps: 500.0,
+                }
+            })
+            .collect();
+        let mut rc = crate::refine::RefineConfig::from_scenario(
+            &radloc_core::scenario::Scenario::load(None, &[]).unwrap(),
+        );
+        rc.region = cfg.region.clone();
+        rc.background_variation = 60.0;
+        rc.background_length = 3.0;
+        let design = crate::refine::background_design(&rc, &ms);
+        assert!(design.len > 10, "bumps: {}", design.len);
+        let at: Vec<Point> = ms.iter().map(|m| m.position()).collect();
+        let rates: Vec<Real> = at.iter().map(|p| 480.0 + 4.0 * p.y).collect();
+        let mut map = DetectionMap::new(cfg.clone());
+        map.set_readings(at.len());
+        assert_eq!(map.exact_stride(design.len + 1), 1);
+        assert!(map.correct(&design, &at, &rates));
+        // Dense: the regressors c_i = (1, φ_i1, …) of every reading.
+        let m1 = design.len + 1;
+        let w: Vec<Real> = rates.iter().map(|&r| map.reading_weight(r)).collect();
+        let c: Vec<nalgebra::DVector<Real>> = (0..ms.len())
+            .map(|i| {
+                let mut v = nalgebra::DVector::zeros(m1);
+                v[0] = 1.0;
+                design.for_each(i, at[i], |b, x| v[1 + b] = x);
+                v
+            })
+            .collect();
+        let mut mm = nalgebra::DMatrix::<Real>::zeros(m1, m1);
+        for (ci, wi) in c.iter().zip(&w) {
+            mm += *wi * ci * ci.transpose();
+        }
+        mm[(0, 0)] += 1e-9 * w.iter().sum::<Real>() + 1e-300;
+        for k in 1..m1 {
+            mm[(k, k)] += 1.0 / (design.prior_sd * design.prior_sd);
+        }
+        let inv = mm.cholesky().unwrap();
+        let (d2h, r2) = (cfg.height * cfg.height, cfg.cutoff * cfg.cutoff);
+        let mut reached = 0;
+        for (k, &p) in map.points().iter().enumerate() {
+            let mut u = nalgebra::DVector::<Real>::zeros(m1);
+            let mut saa = 0.0;
+            for i in 0..ms.len() {
+                let d2 = at[i].dist2(p);
+                if d2 <= r2 {
+                    let g = 1.0 / (d2 + d2h);
+                    saa += w[i] * g * g;
+                    u += w[i] * g * &c[i];
+                }
+            }
+            let want = (saa - u.dot(&inv.solve(&u))).max(0.0);
+            let got = map.information()[k];
+            reached += usize::from(want > 0.0);
+            assert!(
+                (got - want).abs() <= 1e-9 * saa.max(1e-300),
+                "point {k} at {p:?}: {got} against {want} (S_aa {saa})"
+            );
+        }
+        assert!(reached > map.points().len() / 2, "{reached}");
+        assert!(
+            reached < map.points().len(),
+            "the cutoff leaves some points out"
+        );
     }
 
     #[test]

@@ -1546,45 +1546,74 @@ pub fn refine(
     background: Real,
     sources: &[Source],
 ) -> Option<Refined> {
-    let ms: Vec<Measurement> = ms
-        .iter()
-        .filter(|m| m.cps.is_finite() && m.cps >= 0.0 && m.x.is_finite() && m.y.is_finite())
-        .copied()
-        .collect();
+    let usable =
+        |m: &Measurement| m.cps.is_finite() && m.cps >= 0.0 && m.x.is_finite() && m.y.is_finite();
+    // A copy only when some reading is left out.
+    let ms: std::borrow::Cow<'_, [Measurement]> = if ms.iter().all(usable) {
+        ms.into()
+    } else {
+        ms.iter()
+            .filter(|m| usable(m))
+            .copied()
+            .collect::<Vec<_>>()
+            .into()
+    };
     if ms.is_empty() {
         return None;
     }
     Some(Problem::new(cfg, &ms).refine(background, sources))
 }
 
-/// The refinement's background field over readings at `positions`: per
-/// reading its non-zero bump values (bump index, value), the number of
-/// bumps and their prior standard deviation (cps). No bumps without a
-/// field (`background_variation` = 0). The detection-limit map profiles
-/// this field out ([`crate::detection`]).
-#[derive(Debug, Clone)]
+/// The refinement's background field over readings `ms`: per reading its
+/// non-zero bump values (bump index, value), the number of bumps and their
+/// prior standard deviation (cps). No bumps without a field
+/// (`background_variation` = 0). The detection-limit map profiles this
+/// field out ([`crate::detection`]).
+///
+/// The values are those of the refinement's basis: stored when they take
+/// at most [`BUMP_CACHE`] entries in all, computed afresh from each
+/// reading's bump window otherwise (the same values), so that a long
+/// recording costs one window (48 bytes) a reading, not its row.
 pub struct BackgroundDesign {
-    pub rows: Vec<Vec<(usize, Real)>>,
+    basis: Basis,
+    readings: usize,
     pub len: usize,
     pub prior_sd: Real,
 }
 
+impl BackgroundDesign {
+    /// The readings the design was made of.
+    pub fn readings(&self) -> usize {
+        self.readings
+    }
+
+    /// Calls `f(bump, value)` for every non-zero bump of reading `r`, at
+    /// `p` (the reading's position), in increasing bump order.
+    #[inline]
+    pub fn for_each(&self, r: usize, p: Point, f: impl FnMut(usize, Real)) {
+        self.basis.for_each(r, p, f);
+    }
+}
+
+impl std::fmt::Debug for BackgroundDesign {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BackgroundDesign")
+            .field("readings", &self.readings())
+            .field("len", &self.len)
+            .field("prior_sd", &self.prior_sd)
+            .field("stored", &self.basis.cache.is_some())
+            .finish()
+    }
+}
+
 /// [`BackgroundDesign`] of readings `ms` under `cfg`.
 pub fn background_design(cfg: &RefineConfig, ms: &[Measurement]) -> BackgroundDesign {
-    let b = Basis::new(cfg, ms);
-    let rows = ms
-        .iter()
-        .enumerate()
-        .map(|(r, m)| {
-            let mut row = Vec::new();
-            b.for_each(r, m.position(), |k, v| row.push((k, v)));
-            row
-        })
-        .collect();
+    let basis = Basis::new(cfg, ms);
     BackgroundDesign {
-        rows,
-        len: b.len,
-        prior_sd: b.prior_sd,
+        readings: ms.len(),
+        len: basis.len,
+        prior_sd: basis.prior_sd,
+        basis,
     }
 }
 
