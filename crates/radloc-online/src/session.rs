@@ -424,6 +424,7 @@ impl Session {
             counted: None,
             measurements: self.measurements.clone(),
             scores,
+            folded: None,
             capped: self.capped(),
             completed: self.completed(),
             visit_counts: visits.counts().to_vec(),

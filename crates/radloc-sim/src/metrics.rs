@@ -134,52 +134,116 @@ pub struct FilterEndMetrics {
 
 /// Folds per-iteration scores (iteration 1 first) into run metrics.
 pub fn run_metrics(labels: &[String], scores: &[IterationScore]) -> RunMetrics {
-    let n = scores.len();
-    let mut sources = Vec::with_capacity(labels.len());
-    for (j, label) in labels.iter().enumerate() {
-        let errs: Vec<(usize, Real)> = scores
+    ScoreFold::default().metrics(labels, scores)
+}
+
+/// The scores of a run's iterations folded as they come: what
+/// [`run_metrics`] needs of them (sums, counts, each source's first
+/// localizing iteration and its errors), without the scores themselves.
+/// A long replay that keeps no history folds every score but the last.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ScoreFold {
+    iterations: usize,
+    /// Per true source: its localizing iterations' (first, count, errors).
+    sources: Vec<SourceFold>,
+    false_positives: usize,
+    valid: usize,
+    with_false_positive: usize,
+    duplicates: usize,
+    /// The last score folded (the final iteration's, when no tail follows).
+    last: Option<IterationScore>,
+}
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+struct SourceFold {
+    first: Option<usize>,
+    errors: Vec<Real>,
+}
+
+impl ScoreFold {
+    /// Folds the next iteration's score.
+    pub fn push(&mut self, s: &IterationScore) {
+        self.iterations += 1;
+        if self.sources.len() < s.errors.len() {
+            self.sources
+                .resize_with(s.errors.len(), SourceFold::default);
+        }
+        for (f, e) in self.sources.iter_mut().zip(&s.errors) {
+            if let Some(e) = *e {
+                f.first.get_or_insert(self.iterations);
+                f.errors.push(e);
+            }
+        }
+        self.false_positives += s.false_positives;
+        self.valid += s.valid;
+        self.with_false_positive += usize::from(s.false_positives > 0);
+        self.duplicates += s.duplicates;
+        match &mut self.last {
+            Some(l) => l.clone_from(s),
+            None => self.last = Some(s.clone()),
+        }
+    }
+
+    /// The iterations folded.
+    pub fn iterations(&self) -> usize {
+        self.iterations
+    }
+
+    /// The run metrics of the folded iterations followed by `tail` (the
+    /// last of them gives the final-iteration figures).
+    pub fn metrics(&self, labels: &[String], tail: &[IterationScore]) -> RunMetrics {
+        let mut all = self.clone();
+        for s in tail {
+            all.push(s);
+        }
+        let n = all.iterations;
+        let last = all.last.as_ref();
+        let none = SourceFold::default();
+        let sources: Vec<SourceRunMetrics> = labels
             .iter()
             .enumerate()
-            .filter_map(|(t, s)| s.errors[j].map(|e| (t + 1, e)))
+            .map(|(j, label)| {
+                let f = all.sources.get(j).unwrap_or(&none);
+                let final_error = last.and_then(|s| s.errors.get(j).copied().flatten());
+                SourceRunMetrics {
+                    label: label.clone(),
+                    ever_localized: !f.errors.is_empty(),
+                    localized_at_end: final_error.is_some(),
+                    first_localized_iteration: f.first,
+                    localized_fraction: if n > 0 {
+                        f.errors.len() as Real / n as Real
+                    } else {
+                        0.0
+                    },
+                    final_error_m: final_error,
+                    errors: f.errors.clone(),
+                }
+            })
             .collect();
-        let final_error = scores.last().and_then(|s| s.errors[j]);
-        sources.push(SourceRunMetrics {
-            label: label.clone(),
-            ever_localized: !errs.is_empty(),
-            localized_at_end: final_error.is_some(),
-            first_localized_iteration: errs.first().map(|&(t, _)| t),
-            localized_fraction: if n > 0 {
-                errs.len() as Real / n as Real
-            } else {
-                0.0
-            },
-            final_error_m: final_error,
-            errors: errs.iter().map(|&(_, e)| e).collect(),
-        });
-    }
-    let all = if sources.iter().all(|s| s.ever_localized) {
-        sources
-            .iter()
-            .map(|s| s.first_localized_iteration.unwrap_or(0))
-            .max()
-    } else {
-        None
-    };
-    RunMetrics {
-        iterations: n,
-        iterations_to_localize_all: if labels.is_empty() { None } else { all },
-        false_positives: scores.iter().map(|s| s.false_positives).sum(),
-        valid_hypotheses: scores.iter().map(|s| s.valid).sum(),
-        iterations_with_false_positive: scores.iter().filter(|s| s.false_positives > 0).count(),
-        duplicates: scores.iter().map(|s| s.duplicates).sum(),
-        final_false_positives: scores.last().map(|s| s.false_positives).unwrap_or(0),
-        final_duplicates: scores.last().map(|s| s.duplicates).unwrap_or(0),
-        sources,
-        final_intensity_rel_errors: Vec::new(),
-        final_background_error: None,
-        final_detection_p95: None,
-        final_detection_area: None,
-        filter_end: None,
+        let all_found = if sources.iter().all(|s| s.ever_localized) {
+            sources
+                .iter()
+                .map(|s| s.first_localized_iteration.unwrap_or(0))
+                .max()
+        } else {
+            None
+        };
+        RunMetrics {
+            iterations: n,
+            iterations_to_localize_all: if labels.is_empty() { None } else { all_found },
+            false_positives: all.false_positives,
+            valid_hypotheses: all.valid,
+            iterations_with_false_positive: all.with_false_positive,
+            duplicates: all.duplicates,
+            final_false_positives: last.map(|s| s.false_positives).unwrap_or(0),
+            final_duplicates: last.map(|s| s.duplicates).unwrap_or(0),
+            sources,
+            final_intensity_rel_errors: Vec::new(),
+            final_background_error: None,
+            final_detection_p95: None,
+            final_detection_area: None,
+            filter_end: None,
+        }
     }
 }
 
@@ -210,6 +274,43 @@ mod tests {
         assert!(s.ever_localized && !s.localized_at_end);
         assert_eq!(s.final_error_m, None);
         assert_eq!(m.iterations_to_localize_all, Some(3));
+    }
+
+    #[test]
+    fn a_fold_of_the_first_scores_gives_the_metrics_of_all() {
+        // Two sources, one localized now and then, a false positive and a
+        // duplicate here and there: folding any head of the scores and
+        // passing the tail gives run_metrics of them all.
+        let truth = [Point::new(0.0, 0.0), Point::new(10.0, 0.0)];
+        let scores: Vec<IterationScore> = (0..12)
+            .map(|t| {
+                let mut valid = vec![Point::new(0.05 * t as Real, 0.0)];
+                if t % 3 == 1 {
+                    valid.push(Point::new(10.2, 0.1));
+                }
+                if t % 4 == 2 {
+                    valid.push(Point::new(5.0, 5.0));
+                }
+                if t == 7 {
+                    valid.push(Point::new(-0.9, 0.0));
+                }
+                score_iteration(&valid, &truth, LOCALIZATION_RADIUS)
+            })
+            .collect();
+        let labels = ["S1".to_string(), "S2".to_string()];
+        let all = run_metrics(&labels, &scores);
+        assert_eq!(all.sources[1].first_localized_iteration, Some(2));
+        assert_eq!(all.false_positives, 3);
+        assert_eq!(all.duplicates, 1);
+        assert_eq!(all.iterations_to_localize_all, Some(2));
+        for split in 0..=scores.len() {
+            let mut f = ScoreFold::default();
+            for s in &scores[..split] {
+                f.push(s);
+            }
+            assert_eq!(f.iterations(), split);
+            assert_eq!(f.metrics(&labels, &scores[split..]), all, "split {split}");
+        }
     }
 
     #[test]

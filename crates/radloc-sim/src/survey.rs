@@ -4,7 +4,8 @@
 
 use crate::engine::{Engine, Outcome, StepApart};
 use crate::metrics::{
-    FilterEndMetrics, IterationScore, LOCALIZATION_RADIUS, RunMetrics, run_metrics, score_iteration,
+    FilterEndMetrics, IterationScore, LOCALIZATION_RADIUS, RunMetrics, ScoreFold, run_metrics,
+    score_iteration,
 };
 use crate::site::SimulatedSite;
 use radloc_core::math::{Point, Pose, Real};
@@ -120,10 +121,12 @@ pub trait SurveyObserver {
 
     /// Whether the run keeps every iteration's record and the trajectory
     /// ([`SurveyRun::records`], [`IterationView::trajectory`]). When it
-    /// does not, a replay keeps only the last record (the counts of
-    /// iterations and modes are kept whole), and the view's trajectory is
-    /// empty: the memory then grows with a recording's length only by its
-    /// measurements and their scores. Default: it does.
+    /// does not, a replay keeps only the last record and score (the counts
+    /// of iterations and modes are kept whole, the other scores folded,
+    /// [`ScoreFold`]), and the view's trajectory is empty: the memory then
+    /// grows with a recording's length only by its measurements and what
+    /// is kept per reading (the localizing errors, the confirmation's
+    /// columns, the final fit's). Default: it does.
     fn keeps_history(&self) -> bool {
         true
     }
@@ -166,7 +169,13 @@ pub struct SurveyRun {
     #[serde(default)]
     pub counted: Option<Vec<(Mode, usize)>>,
     pub measurements: Vec<Measurement>,
+    /// Every iteration's score, or only the last one when the run kept no
+    /// history: the others are then in `folded`.
     pub scores: Vec<IterationScore>,
+    /// The scores of every iteration before those in `scores`, folded
+    /// ([`ScoreFold`]), when the run kept no history.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub folded: Option<ScoreFold>,
     /// Stopped by the iteration cap before every cell was visited.
     pub capped: bool,
     /// Every free cell visited.
@@ -442,7 +451,10 @@ impl SurveyRun {
     }
 
     pub fn metrics(&self) -> RunMetrics {
-        let mut m = run_metrics(&self.truth_labels, &self.scores);
+        let mut m = match &self.folded {
+            Some(f) => f.metrics(&self.truth_labels, &self.scores),
+            None => run_metrics(&self.truth_labels, &self.scores),
+        };
         m.final_intensity_rel_errors = self.end.intensity_rel_errors.clone();
         m.final_background_error = (!self.records.is_empty()).then_some(self.end.background_error);
         m.filter_end = self.end.filter.as_ref().map(|f| FilterEndMetrics {
@@ -679,6 +691,7 @@ pub fn run_active(
         counted: None,
         measurements,
         scores,
+        folded: None,
         capped: !completed,
         completed,
         visit_counts: engine.visits().counts().to_vec(),
@@ -885,6 +898,7 @@ pub fn replay(
     let keep = observer.keeps_history();
     let mut records = Vec::new();
     let mut scores = Vec::new();
+    let mut fold = ScoreFold::default();
     let mut trajectory = Vec::new();
     let mut last_estimate = None;
     let mut fallbacks_apart = 0;
@@ -897,6 +911,9 @@ pub fn replay(
                       trajectory: &[Pose]| {
         let z = &measurements[k];
         let rec = record_of(&o, z, pose_of(z), Mode::Systematic);
+        if !keep && let Some(previous) = scores.pop() {
+            fold.push(&previous);
+        }
         scores.push(score(&o, &truth));
         observer.on_iteration(&IterationView {
             engine,
@@ -973,6 +990,7 @@ pub fn replay(
         counted: (!keep).then_some(modes),
         measurements: measurements.to_vec(),
         scores,
+        folded: (!keep).then_some(fold),
         capped: false,
         completed: visits.all_visited(),
         visit_counts: visits.counts().to_vec(),
