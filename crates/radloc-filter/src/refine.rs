@@ -1268,6 +1268,10 @@ impl<'a> Problem<'a> {
         // report's gains are the same fits).
         let mut removals: Option<Vec<Fit>> = None;
         for _round in 0..4 {
+            // Whether the model changed after the backward pass: a round
+            // whose only change was a removal ends where its backward pass
+            // stopped, and a further round would repeat that pass on the
+            // same model, every fit the same, and change nothing.
             let mut changed = false;
             // Backward: remove the least useful source while it is not worth
             // its parameters.
@@ -1276,7 +1280,6 @@ impl<'a> Problem<'a> {
                 let j = Self::weakest(&alts);
                 if alts[j].objective - f.objective < threshold {
                     f = alts.swap_remove(j);
-                    changed = true;
                 } else {
                     removals = Some(alts);
                     break;
