@@ -592,6 +592,48 @@ struct Fit {
     nll: Real,
 }
 
+/// When [`Problem::run`] gives a fit up: once it clearly cannot end below
+/// `target` ([`Problem::fit_unless_hopeless`]), judged at its first
+/// `within` iterations; with `faint`, also once a source fades below 1 cps
+/// at 1 m.
+#[derive(Debug, Clone, Copy)]
+struct GiveUp {
+    target: Real,
+    faint: bool,
+    within: usize,
+}
+
+/// The iterations of a removal's refit at which the hopeless test runs:
+/// a refit that is not clearly hopeless by then is finished without it
+/// (the test's undamped factorisation would cost more than it saves).
+const REMOVAL_TESTED: usize = 8;
+
+/// A Levenberg-Marquardt fit in progress ([`Problem::run`]).
+struct Lm {
+    p: Params,
+    /// The damping.
+    lm: Real,
+    /// The evaluation at `p`, and room for a trial's.
+    ev: Evaluation,
+    ev_cand: Evaluation,
+    /// The readings' variances at `p`, and the weighted objective.
+    v: Vec<Real>,
+    s: Real,
+    /// Successive iterations the hopeless test has failed.
+    hopeless: usize,
+    iterations: usize,
+    /// The iteration the fit was given up at, when it was: its normal
+    /// equations and the first trial's step if the test made it.
+    pending: Option<Pending>,
+}
+
+struct Pending {
+    h: Bordered,
+    g: DVector<Real>,
+    /// The first trial's step, when the hopeless test made it.
+    first: Option<Option<DVector<Real>>>,
+}
+
 const LN_I_MAX: Real = 18.42; // ln 1e8 cps at 1 m
 
 /// A fit has converged once a step gains, or is predicted to gain, less
@@ -941,8 +983,14 @@ impl<'a> Problem<'a> {
 
     /// Levenberg-Marquardt from `p`.
     fn fit(&self, p: Params, max_iter: usize) -> Fit {
-        self.fit_unless_hopeless(p, max_iter, None)
-            .expect("a fit without a target always finishes")
+        self.resume(self.begin(p), max_iter)
+    }
+
+    /// Goes on with the fit `st` to at most `max_iter` iterations in all,
+    /// without a target.
+    fn resume(&self, st: Box<Lm>, max_iter: usize) -> Fit {
+        self.run(st, max_iter, None)
+            .unwrap_or_else(|st| self.finished(st))
     }
 
     /// [`Self::fit`], given up (`None`) once the fit clearly cannot end
@@ -955,34 +1003,80 @@ impl<'a> Problem<'a> {
     /// flat valley. With a target, a fit in which a source fades below
     /// 1 cps at 1 m is given up too (such a source would be pruned, and
     /// the model refitted without it).
-    fn fit_unless_hopeless(
+    fn fit_unless_hopeless(&self, p: Params, max_iter: usize, target: Option<Real>) -> Option<Fit> {
+        let give_up = target.map(|target| GiveUp {
+            target,
+            faint: true,
+            within: usize::MAX,
+        });
+        self.run(self.begin(p), max_iter, give_up).ok()
+    }
+
+    /// A Levenberg-Marquardt fit about to start from `p`.
+    fn begin(&self, p: Params) -> Box<Lm> {
+        let ev = self.evaluated(&p);
+        let v = self.variances(&ev);
+        let s = self.weighted_objective(&p, &ev, &v);
+        Box::new(Lm {
+            p,
+            lm: 1e-3,
+            ev,
+            ev_cand: Evaluation::default(),
+            v,
+            s,
+            hopeless: 0,
+            iterations: 0,
+            pending: None,
+        })
+    }
+
+    /// Runs the fit `st` to at most `max_iter` iterations in all, given
+    /// up as [`GiveUp`] says: `Ok` when it ends, `Err` with the fit as it
+    /// stands when given up. A fit given up by the hopeless test is
+    /// returned as it was before that iteration: run again, it goes on
+    /// exactly as if it had never been tested (the test changes nothing it
+    /// keeps).
+    fn run(
         &self,
-        mut p: Params,
+        mut st: Box<Lm>,
         max_iter: usize,
-        target: Option<Real>,
-    ) -> Option<Fit> {
-        let mut lm = 1e-3;
-        let mut ev = self.evaluated(&p);
-        let mut ev_cand = Evaluation::default();
-        let mut v = self.variances(&ev);
-        let mut s = self.weighted_objective(&p, &ev, &v);
-        let mut hopeless = 0;
-        for _ in 0..max_iter {
-            let (h, g) = self.normal_equations(&p, &ev, &v);
+        give_up: Option<GiveUp>,
+    ) -> Result<Fit, Box<Lm>> {
+        while st.iterations < max_iter {
+            // The normal equations (and the first trial's step) of the
+            // iteration at which the fit was given up, when it was.
+            let (h, g, mut first) = match st.pending.take() {
+                Some(Pending { h, g, first }) => (h, g, first),
+                None => {
+                    let (h, g) = self.normal_equations(&st.p, &st.ev, &st.v);
+                    (h, g, None)
+                }
+            };
+            let Lm {
+                p,
+                lm,
+                ev,
+                ev_cand,
+                v,
+                s,
+                hopeless,
+                iterations,
+                ..
+            } = &mut *st;
             // The Levenberg-Marquardt step at damping `lm` (None: the
             // damped H is not definite).
-            let step = |lm: Real| h.factor(lm).map(|c| Self::solve(&c, p.m, &g));
-            // The first trial's step, when the test below made it.
-            let mut first: Option<Option<DVector<Real>>> = None;
-            if let Some(target) = target {
-                let objective = self.nll(&ev) + self.prior_term(&p);
+            let step = |lm: Real, p: &Params| h.factor(lm).map(|c| Self::solve(&c, p.m, &g));
+            if let Some(GiveUp { target, within, .. }) = give_up
+                && *iterations < within
+            {
+                let objective = self.nll(ev) + self.prior_term(p);
                 let left = if objective - 2.0 > target {
                     // Under light damping the first trial's own step
                     // gives the prediction (slightly smaller than the
                     // undamped one: a candidate is given up a little
                     // sooner); under heavy damping the undamped factor.
-                    let light = lm <= LIGHT_DAMPING;
-                    let made = step(if light { lm } else { 0.0 });
+                    let light = *lm <= LIGHT_DAMPING;
+                    let made = step(if light { *lm } else { 0.0 }, p);
                     let left = made.as_ref().map_or(Real::INFINITY, |d| 0.5 * g.dot(d));
                     if light {
                         first = Some(made);
@@ -992,18 +1086,21 @@ impl<'a> Problem<'a> {
                     Real::INFINITY
                 };
                 if objective - 10.0 * left - 2.0 > target {
-                    hopeless += 1;
-                    if hopeless >= 2 {
-                        return None;
+                    *hopeless += 1;
+                    if *hopeless >= 2 {
+                        *hopeless = 0;
+                        st.pending = Some(Pending { h, g, first });
+                        return Err(st);
                     }
                 } else {
-                    hopeless = 0;
+                    *hopeless = 0;
                 }
             }
+            *iterations += 1;
             let mut improved = false;
             for _ in 0..12 {
-                let Some(delta) = first.take().unwrap_or_else(|| step(lm)) else {
-                    lm *= 10.0;
+                let Some(delta) = first.take().unwrap_or_else(|| step(*lm, p)) else {
+                    *lm *= 10.0;
                     continue;
                 };
                 // The step's predicted gain, ½ gᵀδ: below the tolerance
@@ -1017,38 +1114,44 @@ impl<'a> Problem<'a> {
                     *t += d;
                 }
                 if self.in_bounds(&cand) {
-                    self.evaluate(&cand, &mut ev_cand);
-                    let sc = self.weighted_objective(&cand, &ev_cand, &v);
-                    if sc <= s {
-                        let gained = s - sc;
-                        p = cand;
-                        std::mem::swap(&mut ev, &mut ev_cand);
-                        lm = (lm * 0.3).max(1e-9);
+                    self.evaluate(&cand, ev_cand);
+                    let sc = self.weighted_objective(&cand, ev_cand, v);
+                    if sc <= *s {
+                        let gained = *s - sc;
+                        *p = cand;
+                        std::mem::swap(ev, ev_cand);
+                        *lm = (*lm * 0.3).max(1e-9);
                         improved = true;
-                        v = self.variances(&ev);
-                        s = self.weighted_objective(&p, &ev, &v);
+                        *v = self.variances(ev);
+                        *s = self.weighted_objective(p, ev, v);
                         // A candidate whose source fades below 1 cps at
                         // 1 m would be pruned after its fit: it is given
                         // up now, not after the slow crawl of ln I.
-                        if target.is_some() && p.faint().is_some() {
-                            return None;
+                        if give_up.is_some_and(|g| g.faint) && p.faint().is_some() {
+                            return Err(st);
                         }
                         if gained < tolerance {
-                            return Some(self.finish(p, &ev));
+                            return Ok(self.finished(st));
                         }
                         break;
                     }
                 }
                 if converged {
-                    return Some(self.finish(p, &ev));
+                    return Ok(self.finished(st));
                 }
-                lm *= 10.0;
+                *lm *= 10.0;
             }
             if !improved {
                 break;
             }
         }
-        Some(self.finish(p, &ev))
+        Ok(self.finished(st))
+    }
+
+    /// The fit `st` as it stands.
+    fn finished(&self, st: Box<Lm>) -> Fit {
+        let Lm { p, ev, .. } = *st;
+        self.finish(p, &ev)
     }
 
     /// The fit at `p` (evaluated in `ev`).
@@ -1276,7 +1379,38 @@ impl<'a> Problem<'a> {
             // Backward: remove the least useful source while it is not worth
             // its parameters.
             while f.params.sources() > 0 {
-                let mut alts = self.removals(&f);
+                // A removal is taken when its refit costs less than the
+                // threshold: the refits that clearly cannot are given up
+                // at first, and finished (exactly as if never stopped) only
+                // when no other is taken and all are needed for the report.
+                let removal = GiveUp {
+                    target: f.objective + threshold,
+                    faint: false,
+                    within: REMOVAL_TESTED,
+                };
+                let mut runs: Vec<Result<Fit, Box<Lm>>> = (0..f.params.sources())
+                    .map(|j| self.run(self.begin(f.params.without(j)), 100, Some(removal)))
+                    .collect();
+                // The cheapest finished removal (the first on a tie).
+                let taken = runs
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(j, r)| r.as_ref().ok().map(|alt| (j, alt.objective)))
+                    .fold(None, |best: Option<(usize, Real)>, (j, o)| match best {
+                        Some((_, b)) if b <= o => best,
+                        _ => Some((j, o)),
+                    })
+                    .filter(|&(_, o)| o - f.objective < threshold);
+                if let Some((j, _)) = taken {
+                    f = runs
+                        .swap_remove(j)
+                        .unwrap_or_else(|st| self.resume(st, 100));
+                    continue;
+                }
+                let mut alts: Vec<Fit> = runs
+                    .into_iter()
+                    .map(|r| r.unwrap_or_else(|st| self.resume(st, 100)))
+                    .collect();
                 let j = Self::weakest(&alts);
                 if alts[j].objective - f.objective < threshold {
                     f = alts.swap_remove(j);
@@ -1859,6 +1993,49 @@ mod tests {
         // A target the fit already meets is never hopeless.
         let easy = pr.fit_unless_hopeless(pr.start(500.0, &truth), 100, Some(none.objective));
         assert!(easy.is_some());
+    }
+
+    #[test]
+    fn a_fit_given_up_and_resumed_is_the_fit_never_given_up() {
+        let cfg = config(65.0);
+        let truth = [Source {
+            x: 12.0,
+            y: 7.0,
+            intensity: 8000.0,
+        }];
+        let ms = readings(&cfg, 500.0, &truth, 1.0, 4);
+        let pr = Problem::new(&cfg, &ms);
+        let threshold = 12.0;
+        let full = pr.fit(pr.start(500.0, &truth), 100);
+        let mut spurious = full.params.clone();
+        spurious.push_source(Source {
+            x: 4.0,
+            y: 12.0,
+            intensity: 60.0,
+        });
+        // A spurious source that cannot gain the threshold, and the
+        // removal of the true one, which costs thousands of nats: both
+        // given up, then finished exactly as the fits never tested.
+        for (p, target) in [
+            (spurious, full.objective - threshold),
+            (full.params.without(0), full.objective + threshold),
+        ] {
+            let give_up = GiveUp {
+                target,
+                faint: false,
+                within: usize::MAX,
+            };
+            let Err(st) = pr.run(pr.begin(p.clone()), 100, Some(give_up)) else {
+                panic!("not given up");
+            };
+            assert!(st.iterations >= 1 && st.pending.is_some());
+            let resumed = pr.resume(st, 100);
+            let never = pr.fit(p, 100);
+            assert_eq!(resumed.objective.to_bits(), never.objective.to_bits());
+            assert_eq!(resumed.params.theta, never.params.theta);
+            // Rightly given up: the finished fit misses the target.
+            assert!(never.objective > target, "{} {target}", never.objective);
+        }
     }
 
     #[test]
