@@ -116,11 +116,11 @@ pub fn normal_quantile(p: Real) -> Real {
     }
 }
 
-/// Nuisance terms of the local background: ρ·{1, u, v, u², uv, v²}.
 /// Exact points computed together by [`DetectionMap::correct`]: nearby
 /// points (consecutive in the grid's order) share each reading's field row.
 const EXACT_BLOCK: usize = 32;
 
+/// Nuisance terms of the local background: ρ·{1, u, v, u², uv, v²}.
 const NUISANCE: usize = 6;
 
 /// Running sums per point: 1 + 6 + 21.

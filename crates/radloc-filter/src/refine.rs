@@ -1379,44 +1379,12 @@ impl<'a> Problem<'a> {
             // Backward: remove the least useful source while it is not worth
             // its parameters.
             while f.params.sources() > 0 {
-                // A removal is taken when its refit costs less than the
-                // threshold: the refits that clearly cannot are given up
-                // at first, and finished (exactly as if never stopped) only
-                // when no other is taken and all are needed for the report.
-                let removal = GiveUp {
-                    target: f.objective + threshold,
-                    faint: false,
-                    within: REMOVAL_TESTED,
-                };
-                let mut runs: Vec<Result<Fit, Box<Lm>>> = (0..f.params.sources())
-                    .map(|j| self.run(self.begin(f.params.without(j)), 100, Some(removal)))
-                    .collect();
-                // The cheapest finished removal (the first on a tie).
-                let taken = runs
-                    .iter()
-                    .enumerate()
-                    .filter_map(|(j, r)| r.as_ref().ok().map(|alt| (j, alt.objective)))
-                    .fold(None, |best: Option<(usize, Real)>, (j, o)| match best {
-                        Some((_, b)) if b <= o => best,
-                        _ => Some((j, o)),
-                    })
-                    .filter(|&(_, o)| o - f.objective < threshold);
-                if let Some((j, _)) = taken {
-                    f = runs
-                        .swap_remove(j)
-                        .unwrap_or_else(|st| self.resume(st, 100));
-                    continue;
-                }
-                let mut alts: Vec<Fit> = runs
-                    .into_iter()
-                    .map(|r| r.unwrap_or_else(|st| self.resume(st, 100)))
-                    .collect();
-                let j = Self::weakest(&alts);
-                if alts[j].objective - f.objective < threshold {
-                    f = alts.swap_remove(j);
-                } else {
-                    removals = Some(alts);
-                    break;
+                match self.backward_step(&f, threshold) {
+                    Ok(removed) => f = removed,
+                    Err(alts) => {
+                        removals = Some(alts);
+                        break;
+                    }
                 }
             }
             while f.params.sources() > self.cfg.max_sources {
@@ -1471,6 +1439,48 @@ impl<'a> Problem<'a> {
             }
         }
         self.report(f, threshold, removals)
+    }
+
+    /// One step of the backward pass: `f` without its least useful source
+    /// when that costs less than `threshold`, else every refit of `f`
+    /// without one of its sources (the report's gains). The refits that
+    /// clearly cost more are given up at first ([`REMOVAL_TESTED`]), and
+    /// finished, exactly as if never stopped, only when none is taken.
+    fn backward_step(&self, f: &Fit, threshold: Real) -> Result<Fit, Vec<Fit>> {
+        let removal = GiveUp {
+            target: f.objective + threshold,
+            faint: false,
+            within: REMOVAL_TESTED,
+        };
+        let mut runs: Vec<Result<Fit, Box<Lm>>> = (0..f.params.sources())
+            .map(|j| self.run(self.begin(f.params.without(j)), 100, Some(removal)))
+            .collect();
+        // The cheapest finished refit (the first on a tie).
+        let mut taken: Option<(usize, Real)> = None;
+        for (j, alt) in runs.iter().enumerate() {
+            if let Ok(alt) = alt
+                && taken.is_none_or(|(_, o)| alt.objective < o)
+            {
+                taken = Some((j, alt.objective));
+            }
+        }
+        if let Some((j, o)) = taken
+            && o - f.objective < threshold
+        {
+            return Ok(runs
+                .swap_remove(j)
+                .unwrap_or_else(|st| self.resume(st, 100)));
+        }
+        let mut alts: Vec<Fit> = runs
+            .into_iter()
+            .map(|r| r.unwrap_or_else(|st| self.resume(st, 100)))
+            .collect();
+        let j = Self::weakest(&alts);
+        if alts[j].objective - f.objective < threshold {
+            Ok(alts.swap_remove(j))
+        } else {
+            Err(alts)
+        }
     }
 
     /// Fits candidate `p` and keeps it in `best` when, pruned of faint
@@ -1952,8 +1962,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn only_hopeless_candidates_are_given_up() {
+    /// One 8000 cps source at (12, 7) over 500 cps with a 65 cps field:
+    /// noisy readings (seed 4).
+    fn one_source() -> (RefineConfig, [Source; 1], Vec<Measurement>) {
         let cfg = config(65.0);
         let truth = [Source {
             x: 12.0,
@@ -1961,6 +1972,12 @@ mod tests {
             intensity: 8000.0,
         }];
         let ms = readings(&cfg, 500.0, &truth, 1.0, 4);
+        (cfg, truth, ms)
+    }
+
+    #[test]
+    fn only_hopeless_candidates_are_given_up() {
+        let (cfg, truth, ms) = one_source();
         let pr = Problem::new(&cfg, &ms);
         let threshold = 12.0;
         // From the background alone, the true source is a candidate worth
@@ -1997,13 +2014,7 @@ mod tests {
 
     #[test]
     fn a_fit_given_up_and_resumed_is_the_fit_never_given_up() {
-        let cfg = config(65.0);
-        let truth = [Source {
-            x: 12.0,
-            y: 7.0,
-            intensity: 8000.0,
-        }];
-        let ms = readings(&cfg, 500.0, &truth, 1.0, 4);
+        let (cfg, truth, ms) = one_source();
         let pr = Problem::new(&cfg, &ms);
         let threshold = 12.0;
         let full = pr.fit(pr.start(500.0, &truth), 100);
