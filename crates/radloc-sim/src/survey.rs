@@ -792,24 +792,61 @@ fn replay_apart(
     use std::sync::{Arc, mpsc};
     type Job = (Arc<radloc_filter::ParticleSet>, u64, Vec<Real>);
     let valid_variance = engine.filter().config().params.valid_variance;
-    let mut confirmer = engine
-        .confirm_config()
-        .map(radloc_filter::confirm::Confirmer::new);
+    use radloc_filter::confirm::Confirmer;
+    let confirm_config = engine.confirm_config();
     let (job_tx, job_rx) = mpsc::sync_channel::<Job>(APART_DEPTH);
-    // Unbounded: the estimator never waits for the filter's thread.
+    // Unbounded: the last stage never waits for the filter's thread.
     let (est_tx, est_rx) = mpsc::channel::<(Estimate, Vec<Real>)>();
     std::thread::scope(|scope| {
+        // The readings' check of each estimate runs on a third thread when
+        // one can be started: its work (about a quarter of the estimates'
+        // on a long recording) then overlaps the alignment's, and the
+        // operating system shares the two cores among the three stages.
+        // Each stage takes its input in iteration order, so the outcomes
+        // are the same as on one thread.
+        let (to_check, mut inline_confirmer) = match confirm_config {
+            Some(cfg) => {
+                let (tx, rx) = mpsc::sync_channel::<(Estimate, Vec<Real>)>(APART_DEPTH);
+                let out = est_tx.clone();
+                let mut c = Confirmer::new(cfg);
+                let checker = move || {
+                    for (k, (mut e, w)) in rx.into_iter().enumerate() {
+                        // The engine's step confirms its estimate the same way.
+                        c.push(&measurements[k]);
+                        c.confirm(&mut e);
+                        if out.send((e, w)).is_err() {
+                            break;
+                        }
+                    }
+                };
+                match std::thread::Builder::new()
+                    .name("checks".into())
+                    .spawn_scoped(scope, checker)
+                {
+                    Ok(_) => (Some(tx), None),
+                    // No third thread: the estimates' thread checks.
+                    Err(_) => (None, Some(Confirmer::new(cfg))),
+                }
+            }
+            None => (None, None),
+        };
         let estimator = move || {
             let mut cache = ReferenceMatch::default();
             for (k, (ps, epoch, w)) in job_rx.into_iter().enumerate() {
                 let mut e = estimate_with(&ps, &w, valid_variance, Some((epoch, &mut cache)));
                 drop(ps);
-                // The engine's step confirms its estimate the same way.
-                if let Some(c) = confirmer.as_mut() {
-                    c.push(&measurements[k]);
-                    c.confirm(&mut e);
-                }
-                if est_tx.send((e, w)).is_err() {
+                let sent = match (&to_check, inline_confirmer.as_mut()) {
+                    (Some(tx), _) => tx.send((e, w)).is_ok(),
+                    (None, c) => {
+                        // The engine's step confirms its estimate the same way.
+                        if let Some(c) = c {
+                            c.push(&measurements[k]);
+                            c.confirm(&mut e);
+                        }
+                        est_tx.send((e, w)).is_ok()
+                    }
+                };
+                if !sent {
                     break;
                 }
             }
