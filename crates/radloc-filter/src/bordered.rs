@@ -87,6 +87,20 @@ impl Bordered {
         &mut self.band[i * s..(i + 1) * s]
     }
 
+    /// self += other, entry by entry (the same shape).
+    pub fn add(&mut self, other: &Bordered) {
+        debug_assert!((self.m, self.n, self.w) == (other.m, other.n, other.w));
+        for (a, b) in [
+            (&mut self.band, &other.band),
+            (&mut self.border, &other.border),
+            (&mut self.corner, &other.corner),
+        ] {
+            for (x, &y) in a.iter_mut().zip(b) {
+                *x += y;
+            }
+        }
+    }
+
     /// B_(i, c) += v (for tests; the refinement adds whole rows).
     #[cfg(test)]
     fn add_border(&mut self, i: usize, c: usize, v: Real) {
@@ -111,7 +125,7 @@ impl Bordered {
 
     /// H as a dense symmetric matrix, A's block first.
     #[cfg(test)]
-    fn to_dense(&self) -> DMatrix<Real> {
+    pub(crate) fn to_dense(&self) -> DMatrix<Real> {
         let (m, n, w) = (self.m, self.n, self.w);
         let mut h = DMatrix::zeros(m + n, m + n);
         for i in 0..m {

@@ -608,6 +608,11 @@ struct GiveUp {
 /// (the test's undamped factorisation would cost more than it saves).
 const REMOVAL_TESTED: usize = 8;
 
+/// The normal equations of a refinement over more readings than this are
+/// summed in chunks of this many, in parallel (a long recording; a
+/// survey's refinements hold fewer and sum in one chunk).
+const NE_CHUNK: usize = 8192;
+
 /// A Levenberg-Marquardt fit in progress ([`Problem::run`]).
 struct Lm {
     p: Params,
@@ -697,13 +702,51 @@ impl<'a> Problem<'a> {
 
     /// Every reading's rates at `p`, into `ev` (its buffers reused).
     fn evaluate(&self, p: &Params, ev: &mut Evaluation) {
+        self.evaluate_by(p, ev, NE_CHUNK);
+    }
+
+    /// [`Problem::evaluate`], by chunks of `chunk` readings in parallel
+    /// when there are more.
+    fn evaluate_by(&self, p: &Params, ev: &mut Evaluation, chunk: usize) {
         ev.src.clear();
         ev.src.extend((0..p.sources()).map(|j| p.source(j)));
         ev.lam.clear();
         ev.mu.clear();
         ev.dmu.clear();
         ev.q.clear();
-        for i in 0..self.ms.len() {
+        let n = self.ms.len();
+        if n > chunk {
+            // Each reading's rates by themselves: in parallel by chunks,
+            // the same numbers.
+            let k = ev.src.len();
+            ev.lam.resize(n, 0.0);
+            ev.mu.resize(n, 0.0);
+            ev.dmu.resize(n, 0.0);
+            ev.q.resize(n * k, 0.0);
+            let src = &ev.src;
+            // The chunks' source terms (none without sources).
+            let qs: Vec<&mut [Real]> = if k > 0 {
+                ev.q.chunks_mut(chunk * k).collect()
+            } else {
+                (0..n.div_ceil(chunk)).map(|_| &mut [][..]).collect()
+            };
+            ev.lam
+                .par_chunks_mut(chunk)
+                .zip(ev.mu.par_chunks_mut(chunk))
+                .zip(ev.dmu.par_chunks_mut(chunk))
+                .zip(qs)
+                .enumerate()
+                .for_each(|(c, (((lam, mu), dmu), q))| {
+                    let mut qi = Vec::with_capacity(k);
+                    for (r, ((l, m), d)) in lam.iter_mut().zip(mu).zip(dmu).enumerate() {
+                        qi.clear();
+                        (*l, *m, *d) = self.eval(&p.theta, src, c * chunk + r, &mut qi);
+                        q[r * k..(r + 1) * k].copy_from_slice(&qi);
+                    }
+                });
+            return;
+        }
+        for i in 0..n {
             let (lam, mu, dmu) = self.eval(&p.theta, &ev.src, i, &mut ev.q);
             ev.lam.push(lam);
             ev.mu.push(mu);
@@ -795,6 +838,55 @@ impl<'a> Problem<'a> {
         ev: &Evaluation,
         v: &[Real],
     ) -> (Bordered, DVector<Real>) {
+        self.normal_equations_by(p, ev, v, NE_CHUNK)
+    }
+
+    /// [`Problem::normal_equations`] summed in chunks of `chunk` readings.
+    fn normal_equations_by(
+        &self,
+        p: &Params,
+        ev: &Evaluation,
+        v: &[Real],
+        chunk: usize,
+    ) -> (Bordered, DVector<Real>) {
+        let n = self.ms.len();
+        // Chunks in parallel on a long recording, their sums added in chunk
+        // order: the same numbers on any number of threads, and on one
+        // chunk the plain sum over the readings.
+        let (mut h, mut grad) = if n > chunk {
+            let parts: Vec<(Bordered, DVector<Real>)> = (0..n.div_ceil(chunk))
+                .into_par_iter()
+                .map(|c| self.normal_sums(p, ev, v, c * chunk..((c + 1) * chunk).min(n)))
+                .collect();
+            let mut parts = parts.into_iter();
+            let (mut h, mut grad) = parts.next().expect("at least two chunks");
+            for (hc, gc) in parts {
+                h.add(&hc);
+                grad += gc;
+            }
+            (h, grad)
+        } else {
+            self.normal_sums(p, ev, v, 0..n)
+        };
+        if self.basis.len > 0 {
+            let inv = 1.0 / (self.basis.prior_sd * self.basis.prior_sd);
+            for k in 0..self.basis.len {
+                h.add_band(k, k, inv);
+                grad[1 + k] -= inv * p.theta[1 + k];
+            }
+        }
+        (h, grad)
+    }
+
+    /// The readings' part of the Gauss-Newton matrix and the gradient
+    /// (`normal_equations` without the prior) over the readings `range`.
+    fn normal_sums(
+        &self,
+        p: &Params,
+        ev: &Evaluation,
+        v: &[Real],
+        range: std::ops::Range<usize>,
+    ) -> (Bordered, DVector<Real>) {
         let np = p.theta.len();
         let nb = np - p.m;
         let mut h = Bordered::zeros(p.m, nb, self.basis.bandwidth);
@@ -804,7 +896,7 @@ impl<'a> Problem<'a> {
         let mut bumps: Vec<(usize, Real)> = Vec::new();
         let mut border: Vec<Real> = vec![0.0; nb];
         let w = h.half_bandwidth();
-        for i in 0..self.ms.len() {
+        for i in range {
             let wi = 1.0 / v[i];
             let e = self.ms[i].cps - ev.mu[i];
             self.jacobian_row(i, ev, &mut bumps, &mut border);
@@ -824,13 +916,6 @@ impl<'a> Problem<'a> {
                 for (c, &vc) in border[..=r].iter().enumerate() {
                     h.add_corner(r, c, vr * vc);
                 }
-            }
-        }
-        if self.basis.len > 0 {
-            let inv = 1.0 / (self.basis.prior_sd * self.basis.prior_sd);
-            for k in 0..self.basis.len {
-                h.add_band(k, k, inv);
-                grad[1 + k] -= inv * p.theta[1 + k];
             }
         }
         (h, grad)
@@ -1896,6 +1981,61 @@ mod tests {
                 g[k]
             );
         }
+    }
+
+    #[test]
+    fn sums_by_chunks_are_the_whole_sums_on_any_thread_count() {
+        let cfg = config(65.0);
+        let truth = [Source {
+            x: 12.0,
+            y: 7.0,
+            intensity: 8000.0,
+        }];
+        let ms = readings(&cfg, 480.0, &truth, 1.0, 2);
+        let pr = Problem::with_white_variance(&cfg, &ms, 100.0);
+        let mut p = pr.start(470.0, &truth);
+        for k in 0..p.m {
+            p.theta[1 + k] = 3.0 * ((k as Real) * 0.7).sin();
+        }
+        assert!(p.m > 0 && ms.len() > 10 * 97);
+        // The rates, by chunks of 97 readings: bit for bit, with and
+        // without sources.
+        for q in [p.clone(), pr.start(470.0, &[])] {
+            let whole = pr.evaluated(&q);
+            let mut by = Evaluation::default();
+            pr.evaluate_by(&q, &mut by, 97);
+            assert_eq!(whole.lam, by.lam);
+            assert_eq!(whole.mu, by.mu);
+            assert_eq!(whole.dmu, by.dmu);
+            assert_eq!(whole.q, by.q);
+            assert_eq!(whole.lam.len(), ms.len());
+        }
+        let ev = pr.evaluated(&p);
+        let v = pr.variances(&ev);
+        // The normal equations by chunks: the whole sums up to round-off.
+        let (hw, gw) = pr.normal_equations_by(&p, &ev, &v, usize::MAX);
+        let (hc, gc) = pr.normal_equations_by(&p, &ev, &v, 97);
+        let (dw, dc) = (hw.to_dense(), hc.to_dense());
+        let scale = dw.amax();
+        assert!(scale > 0.0);
+        assert!(
+            (&dw - &dc).amax() <= 1e-12 * scale,
+            "{}",
+            (&dw - &dc).amax()
+        );
+        assert!((&gw - &gc).amax() <= 1e-12 * gw.amax());
+        // And the same bits on one thread and on two.
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("a pool")
+                .install(|| pr.normal_equations_by(&p, &ev, &v, 97))
+        };
+        let ((h1, g1), (h2, g2)) = (on(1), on(2));
+        assert_eq!(h1.to_dense(), h2.to_dense());
+        assert_eq!(g1, g2);
+        assert_eq!(h1.to_dense(), dc);
     }
 
     #[test]
