@@ -630,6 +630,22 @@ struct Lm {
     /// The iteration the fit was given up at, when it was: its normal
     /// equations and the first trial's step if the test made it.
     pending: Option<Pending>,
+    /// Given up and put aside: `ev`, `ev_cand` and `v` are emptied (a
+    /// fit over 10^5 readings holds some 10 MB in them) and made again
+    /// from `p` when the fit resumes: the same numbers, as they are a
+    /// function of `p` alone.
+    shelved: bool,
+}
+
+impl Lm {
+    /// The fit given up, its per-reading buffers freed.
+    fn shelve(mut self: Box<Self>) -> Box<Self> {
+        self.ev = Evaluation::default();
+        self.ev_cand = Evaluation::default();
+        self.v = Vec::new();
+        self.shelved = true;
+        self
+    }
 }
 
 struct Pending {
@@ -1112,6 +1128,7 @@ impl<'a> Problem<'a> {
             hopeless: 0,
             iterations: 0,
             pending: None,
+            shelved: false,
         })
     }
 
@@ -1127,6 +1144,7 @@ impl<'a> Problem<'a> {
         max_iter: usize,
         give_up: Option<GiveUp>,
     ) -> Result<Fit, Box<Lm>> {
+        self.unshelve(&mut st);
         while st.iterations < max_iter {
             // The normal equations (and the first trial's step) of the
             // iteration at which the fit was given up, when it was.
@@ -1175,7 +1193,7 @@ impl<'a> Problem<'a> {
                     if *hopeless >= 2 {
                         *hopeless = 0;
                         st.pending = Some(Pending { h, g, first });
-                        return Err(st);
+                        return Err(st.shelve());
                     }
                 } else {
                     *hopeless = 0;
@@ -1213,7 +1231,7 @@ impl<'a> Problem<'a> {
                         // 1 m would be pruned after its fit: it is given
                         // up now, not after the slow crawl of ln I.
                         if give_up.is_some_and(|g| g.faint) && p.faint().is_some() {
-                            return Err(st);
+                            return Err(st.shelve());
                         }
                         if gained < tolerance {
                             return Ok(self.finished(st));
@@ -1233,8 +1251,19 @@ impl<'a> Problem<'a> {
         Ok(self.finished(st))
     }
 
+    /// The evaluation and variances of a shelved fit made again at its
+    /// parameters.
+    fn unshelve(&self, st: &mut Lm) {
+        if st.shelved {
+            st.ev = self.evaluated(&st.p);
+            st.v = self.variances(&st.ev);
+            st.shelved = false;
+        }
+    }
+
     /// The fit `st` as it stands.
-    fn finished(&self, st: Box<Lm>) -> Fit {
+    fn finished(&self, mut st: Box<Lm>) -> Fit {
+        self.unshelve(&mut st);
         let Lm { p, ev, .. } = *st;
         self.finish(p, &ev)
     }
@@ -2180,6 +2209,8 @@ mod tests {
                 panic!("not given up");
             };
             assert!(st.iterations >= 1 && st.pending.is_some());
+            // Put aside without its per-reading buffers.
+            assert!(st.shelved && st.v.is_empty() && st.ev.mu.is_empty());
             let resumed = pr.resume(st, 100);
             let never = pr.fit(p, 100);
             assert_eq!(resumed.objective.to_bits(), never.objective.to_bits());
