@@ -273,11 +273,14 @@ struct Basis {
     reach2: Real,
     /// b^(2t+1) for t = 0, 1, …
     steps: [Real; WINDOW_MAX],
-    windows: Vec<Window>,
+    /// The cutoff (m) and 1/(2w²).
+    reach: Real,
+    inv2w2: Real,
     /// Every reading's (bump, value) pairs, when they take at most
     /// [`BUMP_CACHE`] entries in all: read at every iteration of every
     /// fit, they are worth storing for a survey; a long recording
-    /// computes them afresh each time (the same values, from `windows`).
+    /// computes them afresh each time from the reading's position (the
+    /// same values: [`Basis::window`], then the products).
     cache: Option<BumpCache>,
     /// The largest difference of two bump indices a reading sees: the
     /// half-bandwidth of the bumps' block of the normal matrix.
@@ -323,7 +326,8 @@ impl Basis {
             h: 1.0,
             reach2: 0.0,
             steps: [0.0; WINDOW_MAX],
-            windows: Vec::new(),
+            reach: 0.0,
+            inv2w2: 0.0,
             cache: None,
             bandwidth: 0,
         };
@@ -354,81 +358,42 @@ impl Basis {
         for (t, s) in steps.iter_mut().enumerate() {
             *s = (-inv2w2 * h * h * (2 * t + 1) as Real).exp();
         }
-        // One axis: the first index, the count, and the factors g, a.
-        let axis = |p: Real, lo: Real, n: usize| -> (usize, usize, Real, Real) {
-            let i0 = (((p - reach - lo) / h).floor().max(0.0)) as usize;
-            let i1 = ((((p + reach - lo) / h).ceil()) as usize).min(n - 1);
-            let count = if i1 >= i0 { i1 - i0 + 1 } else { 0 };
-            assert!(
-                count <= WINDOW_MAX,
-                "a bump window of {count} > {WINDOW_MAX}"
-            );
-            let d0 = p - (lo + i0 as Real * h);
-            (
-                (i0),
-                count,
-                (-d0 * d0 * inv2w2).exp(),
-                (2.0 * inv2w2 * h * d0).exp(),
-            )
-        };
-        let windows = ms
-            .iter()
-            .map(|m| {
-                let (i0, ni, gx, ax) = axis(m.x, lo.x, nx);
-                let (j0, nj, gy, ay) = axis(m.y, lo.y, ny);
-                if ni == 0 || nj == 0 {
-                    return Window {
-                        i0: 0,
-                        j0: 0,
-                        ni: 0,
-                        nj: 0,
-                        gx: 0.0,
-                        ax: 0.0,
-                        gy: 0.0,
-                        ay: 0.0,
-                    };
-                }
-                Window {
-                    i0: i0 as u32,
-                    j0: j0 as u32,
-                    ni: ni as u8,
-                    nj: nj as u8,
-                    gx,
-                    ax,
-                    gy,
-                    ay,
-                }
-            })
-            .collect::<Vec<Window>>();
-        let x_inner = nx <= ny;
-        let bandwidth = windows
-            .iter()
-            .filter(|w| w.ni > 0 && w.nj > 0)
-            .map(|w| {
-                let (ni, nj) = (w.ni as usize - 1, w.nj as usize - 1);
-                if x_inner { nj * nx + ni } else { ni * ny + nj }
-            })
-            .max()
-            .unwrap_or(0);
         let mut basis = Basis {
             width: w,
             prior_sd,
             len: nx * ny,
             nx,
             ny,
-            x_inner,
+            x_inner: nx <= ny,
             lo,
             h,
             reach2: reach * reach,
             steps,
-            windows,
+            reach,
+            inv2w2,
             cache: None,
-            bandwidth,
+            bandwidth: 0,
         };
-        let entries: usize = basis
-            .windows
+        basis.bandwidth = ms
             .iter()
-            .map(|w| w.ni as usize * w.nj as usize)
+            .map(|m| basis.window(m.position()))
+            .filter(|w| w.ni > 0 && w.nj > 0)
+            .map(|w| {
+                let (ni, nj) = (w.ni as usize - 1, w.nj as usize - 1);
+                if basis.x_inner {
+                    nj * nx + ni
+                } else {
+                    ni * ny + nj
+                }
+            })
+            .max()
+            .unwrap_or(0);
+        let entries: usize = ms
+            .iter()
+            .map(|m| {
+                let w = basis.window(m.position());
+                w.ni as usize * w.nj as usize
+            })
             .sum();
         if entries <= BUMP_CACHE {
             let mut c = BumpCache {
@@ -449,6 +414,52 @@ impl Basis {
         basis
     }
 
+    /// The bumps a reading at `p` may see, and its factors.
+    fn window(&self, p: Point) -> Window {
+        let (h, reach, inv2w2) = (self.h, self.reach, self.inv2w2);
+        // One axis: the first index, the count, and the factors g, a.
+        let axis = |p: Real, lo: Real, n: usize| -> (usize, usize, Real, Real) {
+            let i0 = (((p - reach - lo) / h).floor().max(0.0)) as usize;
+            let i1 = ((((p + reach - lo) / h).ceil()) as usize).min(n - 1);
+            let count = if i1 >= i0 { i1 - i0 + 1 } else { 0 };
+            assert!(
+                count <= WINDOW_MAX,
+                "a bump window of {count} > {WINDOW_MAX}"
+            );
+            let d0 = p - (lo + i0 as Real * h);
+            (
+                (i0),
+                count,
+                (-d0 * d0 * inv2w2).exp(),
+                (2.0 * inv2w2 * h * d0).exp(),
+            )
+        };
+        let (i0, ni, gx, ax) = axis(p.x, self.lo.x, self.nx);
+        let (j0, nj, gy, ay) = axis(p.y, self.lo.y, self.ny);
+        if ni == 0 || nj == 0 {
+            return Window {
+                i0: 0,
+                j0: 0,
+                ni: 0,
+                nj: 0,
+                gx: 0.0,
+                ax: 0.0,
+                gy: 0.0,
+                ay: 0.0,
+            };
+        }
+        Window {
+            i0: i0 as u32,
+            j0: j0 as u32,
+            ni: ni as u8,
+            nj: nj as u8,
+            gx,
+            ax,
+            gy,
+            ay,
+        }
+    }
+
     /// Calls `f(bump, value)` for every bump within the cutoff of reading
     /// `r` (at `p`), in increasing bump order.
     #[inline]
@@ -463,7 +474,7 @@ impl Basis {
             }
             return;
         }
-        let w = &self.windows[r];
+        let w = self.window(p);
         let (ni, nj) = (w.ni as usize, w.nj as usize);
         let mut fx = [0.0; WINDOW_MAX];
         let mut fy = [0.0; WINDOW_MAX];
