@@ -146,17 +146,33 @@ pub fn estimate_with(
     // the means by less than that relative amount: they are left out.
     // The largest weight of the subset, in eight independent lanes (a
     // maximum does not depend on the order it is taken in).
+    // Particle i in lane i mod 8, eight at a time.
     let mut lanes = [0.0 as Real; 8];
-    for (i, (&r, &wi)) in counts.iter().zip(w).enumerate() {
+    let (mut c8, mut w8) = (counts.chunks_exact(8), w.chunks_exact(8));
+    for (cs, ws) in (&mut c8).zip(&mut w8) {
+        for (l, lane) in lanes.iter_mut().enumerate() {
+            if cs[l] as usize == count {
+                *lane = lane.max(ws[l]);
+            }
+        }
+    }
+    for ((&r, &wi), lane) in c8.remainder().iter().zip(w8.remainder()).zip(&mut lanes) {
         if r as usize == count {
-            lanes[i % 8] = lanes[i % 8].max(wi);
+            *lane = lane.max(wi);
         }
     }
     let wmax = lanes.into_iter().fold(0.0, Real::max);
     let floor = wmax * 1e-12;
-    let members: Vec<usize> = (0..ps.len())
-        .filter(|&i| ps.count(i) == count && (w[i] > floor || wmax == 0.0))
-        .collect();
+    // The members and their weights in one pass (every particle has a
+    // weight: `counts` covers the set).
+    let mut members: Vec<usize> = Vec::with_capacity(counts.len());
+    let mut mw: Vec<Real> = Vec::with_capacity(counts.len());
+    for (i, (&r, &wi)) in counts.iter().zip(w).enumerate() {
+        if r as usize == count && (wi > floor || wmax == 0.0) {
+            members.push(i);
+            mw.push(wi);
+        }
+    }
     if members.is_empty() {
         return Estimate {
             expected_count: expected,
@@ -166,7 +182,6 @@ pub fn estimate_with(
             sources: Vec::new(),
         };
     }
-    let mw: Vec<Real> = members.iter().map(|&i| w[i]).collect();
     let mw = if mw.iter().sum::<Real>() > 0.0 {
         mw
     } else {
