@@ -101,6 +101,12 @@ const SPLIT_RADIUS: Real = 3.0;
 /// Half the distances (m) between the two sources a split tries.
 const SPLIT_OFFSETS: [Real; 2] = [0.75, 1.5];
 
+/// Nats by which a later split candidate must beat the best one so far to
+/// replace it (all hold the same number of parameters). Most candidates
+/// end in the best one's basin, at its objective: with the margin they
+/// are given up as hopeless instead of fitted to convergence.
+const SPLIT_MARGIN: Real = 3.0;
+
 /// Bumps are cut off beyond this many widths (e^(−4.5) ≈ 1 %).
 const BASIS_CUTOFF: Real = 3.0;
 
@@ -1609,21 +1615,24 @@ impl<'a> Problem<'a> {
     }
 
     /// Fits candidate `p` and keeps it in `best` when, pruned of faint
-    /// sources, it gains more than `threshold` over `f`, beats `best`, and
-    /// (with `grow`) holds more sources than `f`. Only the decision matters
-    /// for a candidate that is rejected: its fit stops once it clearly
-    /// cannot beat the bar.
+    /// sources, it gains more than `threshold` over `f`, beats `best` (a
+    /// split, without `grow`, by [`SPLIT_MARGIN`]), and (with `grow`) holds
+    /// more sources than `f`. Only the decision matters for a candidate
+    /// that is rejected: its fit stops once it clearly cannot beat the bar.
     fn consider(&self, p: Params, f: &Fit, threshold: Real, grow: bool, best: &mut Option<Fit>) {
+        let margin = if grow { 0.0 } else { SPLIT_MARGIN };
         let bar = best
             .as_ref()
-            .map_or(f.objective - threshold, |b| b.objective);
+            .map_or(f.objective - threshold, |b| b.objective - margin);
         let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar)) else {
             return;
         };
         let cand = self.prune_faint(cand);
         if f.objective - cand.objective > threshold
             && (!grow || cand.params.sources() > f.params.sources())
-            && best.as_ref().is_none_or(|b| cand.objective < b.objective)
+            && best
+                .as_ref()
+                .is_none_or(|b| cand.objective < b.objective - margin)
         {
             *best = Some(cand);
         }
@@ -2228,6 +2237,45 @@ mod tests {
             assert_eq!(resumed.params.theta, never.params.theta);
             // Rightly given up: the finished fit misses the target.
             assert!(never.objective > target, "{} {target}", never.objective);
+        }
+    }
+
+    #[test]
+    fn a_later_split_candidate_must_beat_the_best_by_the_margin() {
+        let (cfg, truth, ms) = one_source();
+        let pr = Problem::new(&cfg, &ms);
+        let threshold = 12.0;
+        let good = pr.fit(pr.start(500.0, &truth), 100);
+        // The model before the split, far worse than the candidate.
+        let before = Fit {
+            objective: good.objective + 100.0,
+            ..good.clone()
+        };
+        // The best candidate so far, worse than the one considered (which
+        // fits to `good`) by less, then by more, than the margin.
+        for (worse_by, replaced) in [(SPLIT_MARGIN - 1.0, false), (SPLIT_MARGIN + 1.0, true)] {
+            let first = Fit {
+                objective: good.objective + worse_by,
+                ..good.clone()
+            };
+            let mut best = Some(first.clone());
+            pr.consider(good.params.clone(), &before, threshold, false, &mut best);
+            let best = best.expect("a best candidate");
+            assert_eq!(
+                best.objective.to_bits() != first.objective.to_bits(),
+                replaced
+            );
+            if replaced {
+                assert!((best.objective - good.objective).abs() < 1e-6);
+            }
+            // A forward candidate (more sources) needs no margin: with one
+            // source more than `before` it replaces any worse best.
+            let mut smaller = before.clone();
+            smaller.params = good.params.without(0);
+            let mut best = Some(first.clone());
+            pr.consider(good.params.clone(), &smaller, threshold, true, &mut best);
+            let best = best.expect("a best candidate");
+            assert!((best.objective - good.objective).abs() < 1e-6);
         }
     }
 
