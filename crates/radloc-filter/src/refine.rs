@@ -1991,27 +1991,38 @@ mod tests {
         assert!((w - 2500.0).abs() < 250.0, "{w}");
     }
 
-    #[test]
-    fn gradient_matches_finite_differences() {
+    /// An 8000 cps source at (12, 7) over 480 cps, read with noise `seed`.
+    fn one_strong_source(seed: u64) -> (RefineConfig, [Source; 1], Vec<Measurement>) {
         let cfg = config(65.0);
         let truth = [Source {
             x: 12.0,
             y: 7.0,
             intensity: 8000.0,
         }];
-        let ms = readings(&cfg, 480.0, &truth, 1.0, 1);
+        let ms = readings(&cfg, 480.0, &truth, 1.0, seed);
+        (cfg, truth, ms)
+    }
+
+    /// `p` with a wavy background field: every bump's weight non-zero.
+    fn with_wavy_field(mut p: Params) -> Params {
+        for k in 0..p.m {
+            p.theta[1 + k] = 3.0 * ((k as Real) * 0.7).sin();
+        }
+        p
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences() {
+        let (cfg, _, ms) = one_strong_source(1);
         let pr = Problem::with_white_variance(&cfg, &ms, 100.0);
-        let mut p = pr.start(
+        let p = with_wavy_field(pr.start(
             470.0,
             &[Source {
                 x: 11.7,
                 y: 7.4,
                 intensity: 7000.0,
             }],
-        );
-        for k in 0..p.m {
-            p.theta[1 + k] = 3.0 * ((k as Real) * 0.7).sin();
-        }
+        ));
         let ev = pr.evaluated(&p);
         let v = pr.variances(&ev);
         let (_, g) = pr.normal_equations(&p, &ev, &v);
@@ -2034,18 +2045,9 @@ mod tests {
 
     #[test]
     fn sums_by_chunks_are_the_whole_sums_on_any_thread_count() {
-        let cfg = config(65.0);
-        let truth = [Source {
-            x: 12.0,
-            y: 7.0,
-            intensity: 8000.0,
-        }];
-        let ms = readings(&cfg, 480.0, &truth, 1.0, 2);
+        let (cfg, truth, ms) = one_strong_source(2);
         let pr = Problem::with_white_variance(&cfg, &ms, 100.0);
-        let mut p = pr.start(470.0, &truth);
-        for k in 0..p.m {
-            p.theta[1 + k] = 3.0 * ((k as Real) * 0.7).sin();
-        }
+        let p = with_wavy_field(pr.start(470.0, &truth));
         assert!(p.m > 0 && ms.len() > 10 * 97);
         // The rates, by chunks of 97 readings: bit for bit, with and
         // without sources.
