@@ -2,7 +2,7 @@
 //! one-line errors (never a panic) for bad input, and the same estimate
 //! from `survey` and from `localize` on what `survey` recorded.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output};
 
 #[path = "cli/contradictions.rs"]
@@ -19,11 +19,12 @@ fn radloc(args: &[&str]) -> Output {
         .expect("runs")
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("radloc-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A scratch directory, removed when the test ends (passed or not).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("radloc-cli-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// The command failed with a one-line error containing every `needle`.
@@ -73,8 +74,9 @@ fn builtin_scenario_described() {
 
 #[test]
 fn malformed_toml() {
-    let d = tmp("malformed");
-    let f = scenario_file(&d, "[region]\nboundary = [[0,0],[12,0],\n");
+    let scratch = tmp("malformed");
+    let d = scratch.path();
+    let f = scenario_file(d, "[region]\nboundary = [[0,0],[12,0],\n");
     fails_with(
         &radloc(&["scenario", "--scenario", &f]),
         &[&f, ":2:", "unclosed array"],
@@ -83,8 +85,9 @@ fn malformed_toml() {
 
 #[test]
 fn unknown_key() {
-    let d = tmp("unknown");
-    let f = scenario_file(&d, &format!("{SQUARE}[filter]\nparticle = 10\n"));
+    let scratch = tmp("unknown");
+    let d = scratch.path();
+    let f = scenario_file(d, &format!("{SQUARE}[filter]\nparticle = 10\n"));
     fails_with(
         &radloc(&["scenario", "--scenario", &f]),
         &[&f, ":4:", "particle"],
@@ -113,8 +116,9 @@ fn planner_rules_out_of_range() {
 
 #[test]
 fn self_intersecting_boundary() {
-    let d = tmp("bowtie");
-    let f = scenario_file(&d, "[region]\nboundary = [[0,0],[10,10],[10,0],[0,10]]\n");
+    let scratch = tmp("bowtie");
+    let d = scratch.path();
+    let f = scenario_file(d, "[region]\nboundary = [[0,0],[10,10],[10,0],[0,10]]\n");
     fails_with(
         &radloc(&["scenario", "--scenario", &f]),
         &[&f, "boundary", "not simple"],
@@ -123,9 +127,10 @@ fn self_intersecting_boundary() {
 
 #[test]
 fn obstacle_outside_boundary() {
-    let d = tmp("outside");
+    let scratch = tmp("outside");
+    let d = scratch.path();
     let f = scenario_file(
-        &d,
+        d,
         &format!("{SQUARE}obstacles = [[[11,11],[14,11],[14,14],[11,14]]]\n"),
     );
     fails_with(&radloc(&["survey", "--scenario", &f]), &[&f, "obstacle 0"]);
@@ -133,21 +138,23 @@ fn obstacle_outside_boundary() {
 
 #[test]
 fn negative_rate() {
-    let d = tmp("negative");
-    let f = scenario_file(&d, &format!("{SQUARE}[background]\nrate = -500.0\n"));
+    let scratch = tmp("negative");
+    let d = scratch.path();
+    let f = scenario_file(d, &format!("{SQUARE}[background]\nrate = -500.0\n"));
     fails_with(
         &radloc(&["scenario", "--scenario", &f]),
         &[&f, "background.rate"],
     );
     let f = scenario_file(
-        &d,
+        d,
         &format!("{SQUARE}[[sources]]\nposition = [5, 5]\nintensity = -10.0\n"),
     );
     fails_with(&radloc(&["scenario", "--scenario", &f]), &[&f, "intensity"]);
 }
 
 fn csv_error(name: &str, text: &str, needles: &[&str]) {
-    let d = tmp(name);
+    let scratch = tmp(name);
+    let d = scratch.path();
     let p = d.join("m.csv");
     std::fs::write(&p, text).unwrap();
     let f = p.display().to_string();
@@ -199,7 +206,8 @@ fn missing_files_are_named() {
 
 #[test]
 fn localize_reproduces_the_survey_estimate() {
-    let d = tmp("replay");
+    let scratch = tmp("replay");
+    let d = scratch.path();
     let out_dir = d.join("survey");
     let o = out_dir.display().to_string();
     let set = ["--set", "filter.particles=2000"];
@@ -282,7 +290,8 @@ fn scenario_generate_prints_a_valid_site() {
         radloc(&["scenario", "generate", "--seed", "11"]).stdout,
         text.as_bytes()
     );
-    let d = tmp("generate");
+    let scratch = tmp("generate");
+    let d = scratch.path();
     let f = d.join("g.toml");
     let fs = f.display().to_string();
     let out = radloc(&["scenario", "generate", "--seed", "11", "--out", &fs]);

@@ -22,23 +22,22 @@ const RADLOC: &str = env!("CARGO_BIN_EXE_radloc");
 /// Few particles: the properties do not depend on N, and the test stays fast.
 const PARTICLES: &str = "filter.particles=500";
 
-struct TempDir(PathBuf);
+/// A scratch directory, removed when the test ends (passed or not).
+struct TempDir(tempfile::TempDir);
 
 impl TempDir {
     fn new(tag: &str) -> Self {
-        let d = std::env::temp_dir().join(format!("radloc-cli-crash-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
+        let d = tempfile::Builder::new()
+            .prefix(&format!("radloc-cli-crash-{tag}-"))
+            .tempdir()
+            .unwrap();
         Self(d)
     }
-    fn join(&self, p: &str) -> PathBuf {
-        self.0.join(p)
+    fn path(&self) -> &Path {
+        self.0.path()
     }
-}
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
+    fn join(&self, p: &str) -> PathBuf {
+        self.path().join(p)
     }
 }
 
@@ -182,7 +181,7 @@ fn a_study_killed_at_random_points_and_resumed_ends_with_the_same_table() {
     let tmp = TempDir::new("study");
     let reference = tmp.join("reference");
     let t0 = Instant::now();
-    let (err, f) = stderr_file(&tmp.0, 0);
+    let (err, f) = stderr_file(tmp.path(), 0);
     let status = study_command(&reference, true).stderr(f).status().unwrap();
     assert!(
         status.success(),
@@ -206,7 +205,7 @@ fn a_study_killed_at_random_points_and_resumed_ends_with_the_same_table() {
             let runs = dir.join("runs.jsonl");
             let before = complete_part(&runs);
             spawns += 1;
-            let (err, f) = stderr_file(&tmp.0, spawns);
+            let (err, f) = stderr_file(tmp.path(), spawns);
             let mut child = study_command(&dir, fresh).stderr(f).spawn().unwrap();
             // Kill points over the first half of an uninterrupted run: a
             // resumed study has less to do, so they reach its end too
@@ -588,7 +587,7 @@ fn an_online_session_killed_at_random_points_and_resumed_gives_the_same_replies(
     let tmp = TempDir::new("online");
     let t0 = Instant::now();
     // The uninterrupted session.
-    let plain = Online::start(&online_args(&tmp.join("reference.jsonl")), &tmp.0, 0);
+    let plain = Online::start(&online_args(&tmp.join("reference.jsonl")), tmp.path(), 0);
     let mut link = Logged::new(PlainLink(plain));
     robot().run(&mut link).unwrap();
     let full = t0.elapsed();
@@ -601,7 +600,7 @@ fn an_online_session_killed_at_random_points_and_resumed_gives_the_same_replies(
     // The same robot against sessions killed at 30 of its exchanges (and
     // now and then while starting).
     let mut killer = Killer {
-        dir: tmp.0.clone(),
+        dir: tmp.path().to_path_buf(),
         record: tmp.join("killed.jsonl"),
         rng: Rng(0x5eed_0002),
         server: None,

@@ -5,7 +5,7 @@
 //! summary.json and in the printed summary.
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
 const RADLOC: &str = env!("CARGO_BIN_EXE_radloc");
@@ -25,11 +25,12 @@ fn ok(out: &Output) -> (String, String) {
     (String::from_utf8(out.stdout.clone()).unwrap(), err)
 }
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("radloc-localize-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// A scratch directory, removed when the test ends (passed or not).
+fn tmp(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("radloc-localize-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 fn json(path: &Path) -> serde_json::Value {
@@ -57,7 +58,8 @@ fn bad_csv() -> String {
 
 #[test]
 fn csv_rows_outside_the_region_or_with_impossible_rates_are_warned_and_counted() {
-    let d = tmp("csv");
+    let scratch = tmp("csv");
+    let d = scratch.path();
     std::fs::write(d.join("m.csv"), bad_csv()).unwrap();
     let out = radloc(
         &[
@@ -72,7 +74,7 @@ fn csv_rows_outside_the_region_or_with_impossible_rates_are_warned_and_counted()
             &SET[..],
         ]
         .concat(),
-        &d,
+        d,
     );
     let (stdout, stderr) = ok(&out);
     // One warning per kind, naming the first line; nothing else on stderr
@@ -120,7 +122,7 @@ fn csv_rows_outside_the_region_or_with_impossible_rates_are_warned_and_counted()
     std::fs::write(d.join("good.csv"), good).unwrap();
     let (stdout, stderr) = ok(&radloc(
         &[&["localize", "--measurements", "good.csv"], &SET[..]].concat(),
-        &d,
+        d,
     ));
     assert_eq!(stderr, "");
     assert!(
@@ -135,9 +137,10 @@ fn csv_rows_outside_the_region_or_with_impossible_rates_are_warned_and_counted()
 
 #[test]
 fn a_csv_with_no_usable_row_is_a_one_line_error() {
-    let d = tmp("none");
+    let scratch = tmp("none");
+    let d = scratch.path();
     std::fs::write(d.join("m.csv"), "t,x,y,cps\n0,-5,5,600\n1,5,5,1e300\n").unwrap();
-    let out = radloc(&["localize", "--measurements", "m.csv"], &d);
+    let out = radloc(&["localize", "--measurements", "m.csv"], d);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8(out.stderr).unwrap();
     assert_eq!(err.trim_end().lines().count(), 1, "{err}");
@@ -169,7 +172,8 @@ fn record(dir: &Path, name: &str, seed: &str, lines: &[String]) -> serde_json::V
 
 #[test]
 fn a_record_gives_what_its_session_used_and_counts_what_it_refused() {
-    let d = tmp("record");
+    let scratch = tmp("record");
+    let d = scratch.path();
     let z = |t: f64, x: f64, y: f64, cps: &str| {
         format!(r#"{{"t": {t}, "x": {x}, "y": {y}, "heading": 0.0, "cps": {cps}}}"#)
     };
@@ -186,7 +190,7 @@ fn a_record_gives_what_its_session_used_and_counts_what_it_refused() {
         z(10.0, 16.0, 6.0, "620"),  // used
     ];
     lines.extend(extra.iter().cloned());
-    let session = record(&d, "r.jsonl", "1", &lines);
+    let session = record(d, "r.jsonl", "1", &lines);
     let want = serde_json::json!({
         "format": "record", "rows": 16, "used": 11, "repeated": 1,
         "skipped_outside_region": 1, "skipped_impossible_rate": 2,
@@ -213,7 +217,7 @@ fn a_record_gives_what_its_session_used_and_counts_what_it_refused() {
             &SET[..],
         ]
         .concat(),
-        &d,
+        d,
     );
     let (stdout, stderr) = ok(&out);
     let s = json(&d.join("o/summary.json"));
@@ -251,7 +255,7 @@ fn a_record_gives_what_its_session_used_and_counts_what_it_refused() {
             &SET[..],
         ]
         .concat(),
-        &d,
+        d,
     ));
     assert!(
         stderr.contains("r.jsonl: recorded with --seed 1, localized with --seed 2: the estimate will differ from the session's (pass --seed 1 to reproduce it)"),
@@ -267,7 +271,7 @@ fn a_record_gives_what_its_session_used_and_counts_what_it_refused() {
             "filter.particles=600",
             "--json",
         ],
-        &d,
+        d,
     );
     let (stdout, stderr) = ok(&out);
     assert!(

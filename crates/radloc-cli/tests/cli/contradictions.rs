@@ -76,7 +76,8 @@ fn figure_options_need_out() {
         };
         fails_with(&radloc(&cmd), &[name, "only with --out DIR"]);
     }
-    let d = tmp("contra-figs");
+    let scratch = tmp("contra-figs");
+    let d = scratch.path();
     let o = d.join("out").display().to_string();
     fails_with(
         &radloc(&["survey", "--out", &o, "--animate-every", "3"]),
@@ -134,7 +135,8 @@ fn lines(p: &Path) -> usize {
 
 #[test]
 fn resume_keeps_the_studys_own_settings() {
-    let d = tmp("contra-resume");
+    let scratch = tmp("contra-resume");
+    let d = scratch.path();
     let s = d.join("study").display().to_string();
     let base = [
         "study",
@@ -187,7 +189,8 @@ fn resume_keeps_the_studys_own_settings() {
 
 #[test]
 fn a_resumed_shard_runs_only_its_own_jobs() {
-    let d = tmp("contra-shard");
+    let scratch = tmp("contra-shard");
+    let d = scratch.path();
     let s = d.join("shard-1").display().to_string();
     let base = [
         "study",
@@ -235,9 +238,10 @@ fn a_resumed_shard_runs_only_its_own_jobs() {
 
 #[test]
 fn an_edited_scenario_is_not_resumed_and_any_directory_may_resume() {
-    let d = tmp("contra-edited");
+    let scratch = tmp("contra-edited");
+    let d = scratch.path();
     let f = scenario_file(
-        &d,
+        d,
         &format!("{SQUARE}[[sources]]\nposition = [5, 5]\nintensity = 5000\n"),
     );
     let s = d.join("study").display().to_string();
@@ -254,7 +258,7 @@ fn an_edited_scenario_is_not_resumed_and_any_directory_may_resume() {
         ])
         .args(["--threads", "2", "--out", "study"])
         .args(FEW)
-        .current_dir(&d)
+        .current_dir(d)
         .output()
         .unwrap();
     ok(&out);
@@ -294,7 +298,8 @@ fn an_edited_scenario_is_not_resumed_and_any_directory_may_resume() {
 
 #[test]
 fn out_directories_hold_one_run() {
-    let d = tmp("contra-out");
+    let scratch = tmp("contra-out");
+    let d = scratch.path();
     let o = d.join("run");
     let os = o.display().to_string();
     std::fs::create_dir_all(&o).unwrap();
@@ -384,7 +389,8 @@ fn a_failed_write_leaves_no_truncated_figure() {
     // A file size limit of 51 200 bytes: summary.json and measurements.csv
     // fit, the map's PNG does not. SIGXFSZ ignored, so the write fails
     // with EFBIG as it would on a full disk.
-    let d = tmp("contra-efbig");
+    let scratch = tmp("contra-efbig");
+    let d = scratch.path();
     let o = d.join("run").display().to_string();
     let out = Command::new("sh")
         .arg("-c")

@@ -22,14 +22,15 @@ fn cell_size_too_fine_for_the_grid() {
 
 #[test]
 fn boundary_far_too_large() {
-    let d = tmp("limits-boundary");
+    let scratch = tmp("limits-boundary");
+    let d = scratch.path();
     for (size, needles) in [
         ("1e9", ["vertex 1 [1e9, 0]", "±1e8 m"]),
         ("1e300", ["vertex 1 [1e300, 0]", "±1e8 m"]),
         ("2e5", ["spans 200000 m × 200000 m", "100 km"]),
     ] {
         let f = scenario_file(
-            &d,
+            d,
             &format!("[region]\nboundary = [[0,0],[{size},0],[{size},{size}],[0,{size}]]\n"),
         );
         let mut all = vec![f.as_str(), "region"];
@@ -120,13 +121,14 @@ fn turn_rate_and_iteration_cap() {
 }
 
 fn geojson_fails(name: &str, coords: &str, needles: &[&str]) {
-    let d = tmp(&format!("limits-geojson-{name}"));
+    let scratch = tmp(&format!("limits-geojson-{name}"));
+    let d = scratch.path();
     std::fs::write(
         d.join("r.geojson"),
         format!(r#"{{"type":"Polygon","coordinates":[{coords}]}}"#),
     )
     .unwrap();
-    let f = scenario_file(&d, "[region]\ngeojson = \"r.geojson\"\n");
+    let f = scenario_file(d, "[region]\ngeojson = \"r.geojson\"\n");
     let mut all = vec!["r.geojson"];
     all.extend_from_slice(needles);
     fails_with(&radloc(&["scenario", "--scenario", &f]), &all);

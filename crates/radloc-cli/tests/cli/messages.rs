@@ -23,8 +23,9 @@ fn causes_are_printed_once() {
         );
     }
     // A GeoJSON region that is missing.
-    let d = tmp("msg-geojson");
-    let f = scenario_file(&d, "[region]\ngeojson = \"nope.geojson\"\n");
+    let scratch = tmp("msg-geojson");
+    let d = scratch.path();
+    let f = scenario_file(d, "[region]\ngeojson = \"nope.geojson\"\n");
     let out = radloc(&["scenario", "--scenario", &f]);
     fails_with(&out, &["nope.geojson", "cannot read"]);
     assert_eq!(stderr(&out).matches("(os error 2)").count(), 1);
@@ -68,8 +69,9 @@ fn set_errors_blame_the_set() {
     fails_with(&out, &["--set survey.speed=fast:"]);
     assert!(!stderr(&out).contains("particles"), "{}", stderr(&out));
     // A file's own mistake is still the file's, whatever is set.
-    let d = tmp("msg-set");
-    let f = scenario_file(&d, &format!("{SQUARE}[detector]\nheight = -1\n"));
+    let scratch = tmp("msg-set");
+    let d = scratch.path();
+    let f = scenario_file(d, &format!("{SQUARE}[detector]\nheight = -1\n"));
     fails_with(
         &radloc(&[
             "scenario",
@@ -125,9 +127,10 @@ fn huge_numbers_are_printed_compactly() {
     let out = radloc(&["scenario", "--set", "detector.height=-1e300"]);
     fails_with(&out, &["got -1e300"]);
     assert!(stderr(&out).len() < 200, "{}", stderr(&out));
-    let d = tmp("msg-huge");
+    let scratch = tmp("msg-huge");
+    let d = scratch.path();
     let f = scenario_file(
-        &d,
+        d,
         &format!("{SQUARE}[[sources]]\nposition = [5, 5]\nintensity = 1e300\n"),
     );
     let out = radloc(&["scenario", "--scenario", &f]);
