@@ -486,6 +486,10 @@ pub fn moments_cached(
         2 => moments_u8::<2>(ps, members, &perm, weights, inv, &mut cache.values),
         3 => moments_u8::<3>(ps, members, &perm, weights, inv, &mut cache.values),
         4 => moments_u8::<4>(ps, members, &perm, weights, inv, &mut cache.values),
+        5 => moments_u8::<5>(ps, members, &perm, weights, inv, &mut cache.values),
+        6 => moments_u8::<6>(ps, members, &perm, weights, inv, &mut cache.values),
+        7 => moments_u8::<7>(ps, members, &perm, weights, inv, &mut cache.values),
+        8 => moments_u8::<8>(ps, members, &perm, weights, inv, &mut cache.values),
         _ => moments(
             ps,
             &Alignment {
@@ -551,6 +555,10 @@ fn align_core(
             2 => mean_positions_u8::<2>(ps, members, p1, weights, inv).to_vec(),
             3 => mean_positions_u8::<3>(ps, members, p1, weights, inv).to_vec(),
             4 => mean_positions_u8::<4>(ps, members, p1, weights, inv).to_vec(),
+            5 => mean_positions_u8::<5>(ps, members, p1, weights, inv).to_vec(),
+            6 => mean_positions_u8::<6>(ps, members, p1, weights, inv).to_vec(),
+            7 => mean_positions_u8::<7>(ps, members, p1, weights, inv).to_vec(),
+            8 => mean_positions_u8::<8>(ps, members, p1, weights, inv).to_vec(),
             _ => {
                 let mut mean = vec![(0.0, 0.0); k];
                 for (m, &i) in members.iter().enumerate() {
@@ -1051,6 +1059,48 @@ mod tests {
         // the cache holds kept matches.
         assert!(flips > 0);
         assert!(cache.pass2_slack.iter().any(|&s| s > 0.0));
+    }
+
+    #[test]
+    fn cached_moments_of_many_sources_are_the_plain_ones() {
+        // Five to nine sources (the greedy match; up to eight in registers,
+        // nine by the general sums): moments_cached gives the numbers of
+        // moments over align_subset, bit for bit, for two weightings.
+        for k in 5..=9usize {
+            let n = 203;
+            let mut ps = ParticleSet::zeros(n, k);
+            let mut u = 0.4f64;
+            let mut next = || {
+                u = (u * 3.7 + 0.123).fract();
+                u
+            };
+            for i in 0..n {
+                let mut v: Vec<Source> = (0..k)
+                    .map(|j| Source {
+                        x: 4.0 * j as f64 + next(),
+                        y: 3.0 * (j % 3) as f64 + next(),
+                        intensity: 1000.0 * (1.0 + next()),
+                    })
+                    .collect();
+                v.rotate_left(i % k);
+                ps.set_particle(i, 400.0 + next(), &v);
+            }
+            let members: Vec<usize> = (0..n).filter(|i| i % 7 != 3).collect();
+            let mut cache = ReferenceMatch::default();
+            for step in 0..2 {
+                let w: Vec<f64> = members
+                    .iter()
+                    .map(|&i| 1.0 + ((i * (step + 2)) % 11) as f64)
+                    .collect();
+                let plain = moments(&ps, &align_subset(&ps, &members, &w, members[5]), &w);
+                let cached = moments_cached(&ps, &members, &w, members[5], 3, &mut cache);
+                assert_eq!(plain.mean, cached.mean, "k {k} step {step}");
+                assert_eq!(plain.var, cached.var, "k {k} step {step}");
+                assert_eq!(plain.background_mean, cached.background_mean);
+                assert_eq!(plain.background_var, cached.background_var);
+                assert_eq!(plain.mean.len(), k);
+            }
+        }
     }
 
     #[test]
