@@ -48,6 +48,39 @@ fn bench(c: &mut Criterion) {
     c.bench_function("estimate N=1e4 (prior counts)", |b| {
         b.iter(|| black_box(base.peek_estimate()))
     });
+    // The estimate as a survey makes it, with the alignment cache, after
+    // 300 noiseless readings of the reference site's three sources along
+    // lines 1 m apart: the set and weights stay the same between calls,
+    // so every kept match holds (the steady state's cheapest case).
+    let site = Scenario::reference_site();
+    let mut surveyed = filter();
+    for k in 0..300 {
+        let (x, y) = (1.0 + (k % 20) as f64, 1.0 + (k / 20) as f64);
+        let p = Point::new(x, y);
+        let cps = site.background.rate
+            + site
+                .sources
+                .iter()
+                .map(|s| {
+                    radloc_core::physics::source_rate(
+                        s.intensity,
+                        p.dist2(s.position),
+                        site.detector.height,
+                    )
+                })
+                .sum::<f64>();
+        let z = Measurement {
+            t: k as f64,
+            x,
+            y,
+            heading: None,
+            cps,
+        };
+        surveyed.step(&z).expect("finite reading");
+    }
+    c.bench_function("estimate N=1e4, cached, after 300 readings", |b| {
+        b.iter(|| black_box(surveyed.estimate()))
+    });
     // The same resampling with its moves checked against a history of 300
     // readings (`filter.history_moves = 1`): one whole-history likelihood
     // of every proposed particle, in chunks on rayon.
