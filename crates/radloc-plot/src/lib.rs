@@ -39,6 +39,9 @@
 //! let stem = std::env::temp_dir().join("radloc-plot-doc-snapshot");
 //! let written = draw_snapshot(&snap, &stem, &FigureOptions::default())?;
 //! assert_eq!(written.len(), 2); // stem.png and stem.svg
+//! # for f in &written {
+//! #     std::fs::remove_file(f).ok();
+//! # }
 //! # Ok::<(), radloc_plot::PlotError>(())
 //! ```
 
