@@ -23,22 +23,11 @@ const RADLOC: &str = env!("CARGO_BIN_EXE_radloc");
 const PARTICLES: &str = "filter.particles=500";
 
 /// A scratch directory, removed when the test ends (passed or not).
-struct TempDir(tempfile::TempDir);
-
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let d = tempfile::Builder::new()
-            .prefix(&format!("radloc-cli-crash-{tag}-"))
-            .tempdir()
-            .unwrap();
-        Self(d)
-    }
-    fn path(&self) -> &Path {
-        self.0.path()
-    }
-    fn join(&self, p: &str) -> PathBuf {
-        self.path().join(p)
-    }
+fn scratch(tag: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("radloc-cli-crash-{tag}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// SplitMix64: the kill points come from a seed.
@@ -178,8 +167,8 @@ fn study_command(dir: &Path, fresh: bool) -> Command {
 
 #[test]
 fn a_study_killed_at_random_points_and_resumed_ends_with_the_same_table() {
-    let tmp = TempDir::new("study");
-    let reference = tmp.join("reference");
+    let tmp = scratch("study");
+    let reference = tmp.path().join("reference");
     let t0 = Instant::now();
     let (err, f) = stderr_file(tmp.path(), 0);
     let status = study_command(&reference, true).stderr(f).status().unwrap();
@@ -196,7 +185,7 @@ fn a_study_killed_at_random_points_and_resumed_ends_with_the_same_table() {
     let mut rng = Rng(0x5eed_0001);
     let (mut kills, mut torn, mut spawns, mut studies) = (0, 0, 0, 0);
     while kills < 25 {
-        let dir = tmp.join(&format!("killed-{studies}"));
+        let dir = tmp.path().join(format!("killed-{studies}"));
         let mut in_a_row = 0;
         loop {
             // Nothing is recorded before spec.json: then the study starts
@@ -584,10 +573,14 @@ impl Link for PlainLink {
 
 #[test]
 fn an_online_session_killed_at_random_points_and_resumed_gives_the_same_replies() {
-    let tmp = TempDir::new("online");
+    let tmp = scratch("online");
     let t0 = Instant::now();
     // The uninterrupted session.
-    let plain = Online::start(&online_args(&tmp.join("reference.jsonl")), tmp.path(), 0);
+    let plain = Online::start(
+        &online_args(&tmp.path().join("reference.jsonl")),
+        tmp.path(),
+        0,
+    );
     let mut link = Logged::new(PlainLink(plain));
     robot().run(&mut link).unwrap();
     let full = t0.elapsed();
@@ -601,7 +594,7 @@ fn an_online_session_killed_at_random_points_and_resumed_gives_the_same_replies(
     // now and then while starting).
     let mut killer = Killer {
         dir: tmp.path().to_path_buf(),
-        record: tmp.join("killed.jsonl"),
+        record: tmp.path().join("killed.jsonl"),
         rng: Rng(0x5eed_0002),
         server: None,
         spawns: 0,
