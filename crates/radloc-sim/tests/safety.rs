@@ -36,6 +36,7 @@ fn check_scenario_with(file: Option<&str>, runs: u64, extra: &[&str]) {
     let results: Vec<(u64, usize)> = (0..runs)
         .into_par_iter()
         .map(|run| {
+            let start = std::time::Instant::now();
             let opts = ActiveOptions {
                 seed: RunSeed { seed: 2026, run },
                 no_sources: false,
@@ -67,6 +68,14 @@ fn check_scenario_with(file: Option<&str>, runs: u64, extra: &[&str]) {
                     rec.iteration
                 );
             }
+            // One line a run: a long test (`--nocapture`) shows how far it
+            // got, and a run that breaks a rule is named by the assert.
+            eprintln!(
+                "{}: run {run}: {} iterations, safe and complete ({:.1} s)",
+                s.name,
+                r.iterations(),
+                start.elapsed().as_secs_f64()
+            );
             (run, r.iterations())
         })
         .collect();
