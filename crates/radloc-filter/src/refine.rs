@@ -558,7 +558,11 @@ impl Params {
     }
     /// The first source fainter than 1 cps at 1 m.
     fn faint(&self) -> Option<usize> {
-        (0..self.sources()).find(|&j| self.theta[1 + self.m + 3 * j + 2] < 0.0)
+        self.faint_from(0)
+    }
+    /// The first source from the `first`-th on fainter than 1 cps at 1 m.
+    fn faint_from(&self, first: usize) -> Option<usize> {
+        (first..self.sources()).find(|&j| self.theta[1 + self.m + 3 * j + 2] < 0.0)
     }
     fn without(&self, j: usize) -> Params {
         let mut p = self.clone();
@@ -611,12 +615,13 @@ struct Fit {
 
 /// When [`Problem::run`] gives a fit up: once it clearly cannot end below
 /// `target` ([`Problem::fit_unless_hopeless`]), judged at its first
-/// `within` iterations; with `faint`, also once a source fades below 1 cps
-/// at 1 m.
+/// `within` iterations; with `faint` = Some(j), also once one of the
+/// sources from the j-th on (a candidate's new ones) fades below 1 cps at
+/// 1 m.
 #[derive(Debug, Clone, Copy)]
 struct GiveUp {
     target: Real,
-    faint: bool,
+    faint: Option<usize>,
     within: usize,
 }
 
@@ -1121,10 +1126,16 @@ impl<'a> Problem<'a> {
     /// flat valley. With a target, a fit in which a source fades below
     /// 1 cps at 1 m is given up too (such a source would be pruned, and
     /// the model refitted without it).
-    fn fit_unless_hopeless(&self, p: Params, max_iter: usize, target: Option<Real>) -> Option<Fit> {
+    fn fit_unless_hopeless(
+        &self,
+        p: Params,
+        max_iter: usize,
+        target: Option<Real>,
+        new_from: usize,
+    ) -> Option<Fit> {
         let give_up = target.map(|target| GiveUp {
             target,
-            faint: true,
+            faint: Some(new_from),
             within: usize::MAX,
         });
         self.run(self.begin(p), max_iter, give_up).ok()
@@ -1244,10 +1255,15 @@ impl<'a> Problem<'a> {
                         improved = true;
                         *v = self.variances(ev);
                         *s = self.weighted_objective(p, ev, v);
-                        // A candidate whose source fades below 1 cps at
-                        // 1 m would be pruned after its fit: it is given
-                        // up now, not after the slow crawl of ln I.
-                        if give_up.is_some_and(|g| g.faint) && p.faint().is_some() {
+                        // A candidate whose new source fades below 1 cps
+                        // at 1 m would be pruned after its fit: it is
+                        // given up now, not after the slow crawl of ln I.
+                        // (An old source may fade: the new one explains
+                        // its readings better.)
+                        if give_up
+                            .and_then(|g| g.faint)
+                            .is_some_and(|first| p.faint_from(first).is_some())
+                        {
                             return Err(st.shelve());
                         }
                         if gained < tolerance {
@@ -1580,7 +1596,7 @@ impl<'a> Problem<'a> {
     fn backward_step(&self, f: &Fit, threshold: Real) -> Result<Fit, Vec<Fit>> {
         let removal = GiveUp {
             target: f.objective + threshold,
-            faint: false,
+            faint: None,
             within: REMOVAL_TESTED,
         };
         let mut runs: Vec<Result<Fit, Box<Lm>>> = (0..f.params.sources())
@@ -1624,7 +1640,11 @@ impl<'a> Problem<'a> {
         let bar = best
             .as_ref()
             .map_or(f.objective - threshold, |b| b.objective - margin);
-        let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar)) else {
+        // The candidate's new sources are its last: one added, or the two
+        // of a split.
+        let new = if grow { 1 } else { 2 };
+        let new_from = p.sources().saturating_sub(new);
+        let Some(cand) = self.fit_unless_hopeless(p, 100, Some(bar), new_from) else {
             return;
         };
         let cand = self.prune_faint(cand);
@@ -2153,6 +2173,42 @@ mod tests {
         }
     }
 
+    /// A strong source whose start lies 5 m off (the filter's hypothesis
+    /// of a source it has half forgotten) is found. The first fit leaves it
+    /// weak, the background field and a few weak sources take its counts,
+    /// and the forward step's candidate at it must not be given up because
+    /// one of those weak sources fades: with that rule the refinement
+    /// ended with ten weak sources about it (log-likelihood about −61 900
+    /// against about −5 300).
+    #[test]
+    fn a_strong_source_started_far_off_is_found() {
+        let (cfg, truth, ms) = one_source();
+        for (dx, dy) in [(0.0, -5.0), (0.0, 5.0), (5.0, 0.0), (-3.0, 4.0)] {
+            let start = [Source {
+                x: truth[0].x + dx,
+                y: truth[0].y + dy,
+                intensity: truth[0].intensity,
+            }];
+            let r = refine(&cfg, &ms, 500.0, &start).unwrap();
+            assert_eq!(
+                r.sources.len(),
+                1,
+                "start off by ({dx}, {dy}): {:?}",
+                r.sources
+            );
+            let s = r.sources[0];
+            assert!(
+                Point::new(s.x, s.y).dist(Point::new(truth[0].x, truth[0].y)) < 0.01,
+                "{s:?}"
+            );
+            assert!(
+                (s.intensity / truth[0].intensity - 1.0).abs() < 0.01,
+                "{s:?}"
+            );
+            assert!(r.log_likelihood > -6000.0, "{}", r.log_likelihood);
+        }
+    }
+
     /// One 8000 cps source at (12, 7) over 500 cps with a 65 cps field:
     /// noisy readings (seed 4).
     fn one_source() -> (RefineConfig, [Source; 1], Vec<Measurement>) {
@@ -2177,7 +2233,7 @@ mod tests {
         let none = pr.fit(pr.start(500.0, &[]), 100);
         let real = pr.start(500.0, &truth);
         let kept = pr
-            .fit_unless_hopeless(real.clone(), 100, Some(none.objective - threshold))
+            .fit_unless_hopeless(real.clone(), 100, Some(none.objective - threshold), 0)
             .expect("a real source is not given up");
         let full = pr.fit(real, 100);
         assert_eq!(kept.objective, full.objective);
@@ -2193,13 +2249,13 @@ mod tests {
         });
         let target = full.objective - threshold;
         assert!(
-            pr.fit_unless_hopeless(spurious.clone(), 100, Some(target))
+            pr.fit_unless_hopeless(spurious.clone(), 100, Some(target), full.params.sources())
                 .is_none()
         );
         let done = pr.fit(spurious, 100);
         assert!(full.objective - done.objective < threshold);
         // A target the fit already meets is never hopeless.
-        let easy = pr.fit_unless_hopeless(pr.start(500.0, &truth), 100, Some(none.objective));
+        let easy = pr.fit_unless_hopeless(pr.start(500.0, &truth), 100, Some(none.objective), 0);
         assert!(easy.is_some());
     }
 
@@ -2224,7 +2280,7 @@ mod tests {
         ] {
             let give_up = GiveUp {
                 target,
-                faint: false,
+                faint: None,
                 within: usize::MAX,
             };
             let Err(st) = pr.run(pr.begin(p.clone()), 100, Some(give_up)) else {
