@@ -59,7 +59,12 @@
 //! `"detection"`, always a global target by the detection-limit map
 //! ([`coverage`]), and `"sweep"`, a lawn-mower at `planner.sweep_spacing`
 //! ([`Sweep`], reported as mode `systematic`) and then the detection
-//! planner's targets.
+//! planner's targets. On the way, within `planner.sweep_detour` m of path
+//! cost, the sweep turns aside to a cell whose visit clears map points
+//! the rest of the lawn-mower will not pass near (the corner it cut, the
+//! strip the repulsion kept it from): a detour now instead of a return
+//! trip after the sweep (`ActivePlanner::sweep_detour`, reported as mode
+//! `global`).
 
 use crate::coverage::{self, CoverageModel, CoverageTarget, MIN_VALUE};
 use crate::global::{self, GlobalOptions, NextBest, TargetRule};
@@ -160,6 +165,13 @@ pub struct ActivePlanner {
     blocked: Vec<usize>,
     /// The sweep planner's lawn-mower, once started.
     sweep: Option<Sweep>,
+    /// Per map point, the sweep's last pass near it ([`Sweep::last_passes`]).
+    last_pass: Vec<Real>,
+    /// The sweep planner's detour under way, and its age (decisions).
+    detour: Option<CoverageTarget>,
+    detour_age: usize,
+    /// Decisions on the sweep (every [`DETOUR_EVERY`]-th looks for a detour).
+    sweep_decisions: usize,
     last_mode: Option<Mode>,
     /// Curiosity per free cell, from the last sub-goal choice.
     curiosity: Vec<Real>,
@@ -171,6 +183,13 @@ pub struct ActivePlanner {
     info: DecisionInfo,
     stats: ActiveStats,
 }
+
+/// The sweep planner looks for a detour every this many decisions on its
+/// path (`planner.sweep_detour` > 0).
+pub const DETOUR_EVERY: usize = 4;
+
+/// A detour must clear at least this many map points' requirement.
+pub const DETOUR_MIN_VALUE: Real = 4.0;
 
 /// Default longest distance from the robot to the steering point (m).
 pub const DEFAULT_CARROT: Real = 1.5;
@@ -199,6 +218,10 @@ impl Default for ActivePlanner {
             subgoal_age: 0,
             blocked: Vec::new(),
             sweep: None,
+            last_pass: Vec::new(),
+            detour: None,
+            detour_age: 0,
+            sweep_decisions: 0,
             last_mode: None,
             curiosity: Vec::new(),
             view: View32::default(),
@@ -381,6 +404,68 @@ impl ActivePlanner {
         }
     }
 
+    /// The sweep planner's detour (`planner.sweep_detour` > 0): a cell
+    /// within that path cost whose visit clears map points the rest of the
+    /// lawn-mower will not pass near ([`coverage::detour_target`]), taken
+    /// while the robot is close rather than on a return trip after the
+    /// sweep. A detour is kept until its centre is reached, it is worth
+    /// less than [`DETOUR_MIN_VALUE`] or its patience runs out (then its
+    /// cell is blocked); a new one is looked for every [`DETOUR_EVERY`]
+    /// decisions on the path. The sweep's progress waits meanwhile.
+    fn sweep_detour(&mut self, world: &World<'_>) -> Option<usize> {
+        let map = world.map;
+        let reach = map.planner.sweep_detour;
+        let det = world.detection?;
+        let sweep = self.sweep.as_ref()?;
+        if reach.is_nan()
+            || reach <= 0.0
+            || sweep.finished()
+            || self.last_pass.len() != det.points().len()
+        {
+            self.detour = None;
+            return None;
+        }
+        let robot = world.pose.position();
+        let s = sweep.progress();
+        let last = &self.last_pass;
+        let left = |k: usize| last[k] < s;
+        if let Some(t) = self.detour {
+            self.detour_age += 1;
+            let reached = robot.dist(map.cells.centres()[t.cell]) <= coverage::REACHED;
+            let patience = coverage::SUBGOAL_PATIENCE + (4.0 * t.cost) as usize;
+            let worth = CoverageModel::new(map, det, world.estimate).value_where(t.cell, left)
+                >= DETOUR_MIN_VALUE;
+            if !reached && worth && self.detour_age <= patience {
+                return Some(t.cell);
+            }
+            if self.detour_age > patience {
+                self.blocked.push(t.cell);
+            }
+            self.detour = None;
+        }
+        self.sweep_decisions += 1;
+        if self.sweep_decisions % DETOUR_EVERY != 0
+            || robot.dist(sweep.point_at(s)) > crate::sweep::NEAR
+        {
+            return None;
+        }
+        let t = coverage::detour_target(
+            map,
+            det,
+            world.estimate,
+            robot,
+            &self.blocked,
+            reach,
+            DETOUR_MIN_VALUE,
+            left,
+        )?;
+        self.detour = Some(t);
+        self.detour_age = 0;
+        self.stats.subgoals += 1;
+        self.info.coverage = Some(t);
+        Some(t.cell)
+    }
+
     /// Keeps or chooses the sub-goal; returns the steering point.
     fn global_target(&mut self, world: &World<'_>) -> Option<Point> {
         let map = world.map;
@@ -498,6 +583,7 @@ impl Planner for ActivePlanner {
         self.info.curiosity_computed = false;
         self.info.coverage = None;
 
+        let mut detouring = false;
         let mode = match self.kind {
             PlannerKindParam::Paper => {
                 let reason = switch::switch(map, pose.position(), world.visits, world.step);
@@ -511,25 +597,37 @@ impl Planner for ActivePlanner {
             PlannerKindParam::Sweep => {
                 self.info.reason = None;
                 let robot = pose.position();
-                let sweep = self.sweep.get_or_insert_with(|| {
+                if self.sweep.is_none() {
                     let p = &map.planner;
-                    Sweep::new(
+                    let sweep = Sweep::new(
                         &map.region,
                         p.sweep_spacing,
                         p.sweep_angle.to_radians(),
                         robot,
-                    )
-                });
-                match sweep.advance(robot) {
-                    Some(p) => {
-                        self.goal_point = Some(p);
-                        Mode::Systematic
+                    );
+                    if let (true, Some(det)) = (p.sweep_detour > 0.0, world.detection) {
+                        self.last_pass = sweep.last_passes(det, p.sweep_spacing);
                     }
-                    None => Mode::Global,
+                    self.sweep = Some(sweep);
+                }
+                if let Some(cell) = self.sweep_detour(world) {
+                    self.subgoal = Some(cell);
+                    self.goal_point = None;
+                    detouring = true;
+                    Mode::Global
+                } else {
+                    match self.sweep.as_mut().and_then(|s| s.advance(robot)) {
+                        Some(p) => {
+                            self.goal_point = Some(p);
+                            Mode::Systematic
+                        }
+                        None => Mode::Global,
+                    }
                 }
             }
         };
         let steer = match mode {
+            Mode::Global if detouring => self.steer_to_subgoal(world),
             Mode::Global => self.global_target(world),
             Mode::Systematic => self.steer_to_point(world),
             Mode::Local => None,

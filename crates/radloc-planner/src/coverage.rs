@@ -91,6 +91,12 @@ impl<'a> CoverageModel<'a> {
 
     /// The value of a visit to free cell `cell` (map points cleared).
     pub fn value(&self, cell: usize) -> Real {
+        self.value_where(cell, |_| true)
+    }
+
+    /// [`CoverageModel::value`] counting only the map points `k` with
+    /// `counts(k)`.
+    pub fn value_where(&self, cell: usize, counts: impl Fn(usize) -> bool) -> Real {
         let c = self.map.cells.centres()[cell];
         let rate = self.estimate.predicted_rate(c, self.map.detector.height);
         if self.need.is_nan() || self.need <= 0.0 {
@@ -102,7 +108,7 @@ impl<'a> CoverageModel<'a> {
         let mut v = 0.0;
         self.det.for_points_near(c, self.radius, |k, p, d2| {
             let deficit = self.need - info[k];
-            if deficit > 0.0 && !self.masked(p) {
+            if deficit > 0.0 && counts(k) && !self.masked(p) {
                 // The visit's information without the field, times the
                 // share the field has left of the point's information so
                 // far (a cheap stand-in for the local approximation's increment).
@@ -118,6 +124,58 @@ impl<'a> CoverageModel<'a> {
         let r2 = self.det.config().exclusion.powi(2);
         self.found.iter().any(|s| s.dist2(p) <= r2)
     }
+}
+
+/// The sweep planner's detour: like [`coverage_target`], over the cells
+/// other than the robot's own within `reach` m of path cost (and of
+/// straight distance) of the robot, each valued by the map points
+/// `counts` accepts (those the rest of the sweep leaves), the best at or
+/// above `min_value`; None when there is none.
+#[allow(clippy::too_many_arguments)]
+pub fn detour_target(
+    map: &Map,
+    det: &DetectionMap,
+    estimate: &Estimate,
+    robot: Point,
+    blocked: &[usize],
+    reach: Real,
+    min_value: Real,
+    counts: impl Fn(usize) -> bool,
+) -> Option<CoverageTarget> {
+    let cells = &map.cells;
+    let start = cells.nearest_free(robot)?;
+    let own = cells.free_cell_of(robot);
+    let near: Vec<usize> = (0..cells.len())
+        .filter(|&k| Some(k) != own && !blocked.contains(&k))
+        .filter(|&k| robot.dist(cells.centres()[k]) <= reach)
+        .collect();
+    if near.is_empty() {
+        return None;
+    }
+    let cost = costs_from_start(cells, start, map.planner.eight_connected);
+    let model = CoverageModel::new(map, det, estimate);
+    let mut best: Option<(Real, CoverageTarget)> = None;
+    for k in near {
+        if cost[k].is_nan() || cost[k] > reach {
+            continue;
+        }
+        let value = model.value_where(k, &counts);
+        if value < min_value.max(MIN_VALUE) {
+            continue;
+        }
+        let score = value / (cost[k] + cells.size);
+        if best.is_none_or(|b| score > b.0) {
+            best = Some((
+                score,
+                CoverageTarget {
+                    cell: k,
+                    value,
+                    cost: cost[k],
+                },
+            ));
+        }
+    }
+    best.map(|(_, t)| t)
 }
 
 /// The detection planner's next target (module docs); None when no cell has
@@ -170,4 +228,73 @@ pub fn coverage_target(
             value: 0.0,
             cost: cost[k],
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use radloc_core::scenario::Scenario;
+    use radloc_filter::DetectionConfig;
+
+    /// The reference site's map, with readings at 500 cps every 0.5 m over
+    /// its free region except within 3 m of `hole`, and a target of 200 cps at 1 m.
+    fn surveyed_but(hole: Point) -> (Map, DetectionMap, Estimate) {
+        let s = Scenario::load(None, &["survey.detect_intensity=200".to_string()]).unwrap();
+        let map = Map::from_scenario(&s);
+        let mut det = DetectionMap::new(DetectionConfig::from_scenario(&s));
+        let (min, max) = s.region.bbox();
+        let mut at = Vec::new();
+        let mut y = min.y;
+        while y <= max.y {
+            let mut x = min.x;
+            while x <= max.x {
+                let p = Point::new(x, y);
+                if s.region.is_free(p) && p.dist(hole) > 3.0 {
+                    at.push(p);
+                }
+                x += 0.5;
+            }
+            y += 0.5;
+        }
+        let rates = vec![500.0; at.len()];
+        det.add_all(&at, &rates);
+        let estimate = Estimate {
+            expected_count: 0.0,
+            count: 0,
+            count_fallback: false,
+            background: 500.0,
+            sources: Vec::new(),
+        };
+        (map, det, estimate)
+    }
+
+    #[test]
+    fn a_detour_goes_to_the_hole_within_reach_and_only_there() {
+        let hole = Point::new(12.0, 3.5);
+        let (map, det, est) = surveyed_but(hole);
+        let visits = Visits::new(map.cells.len(), 3);
+        let robot = Point::new(12.0, 8.0);
+        assert!(map.cells.free_cell_of(robot) != map.cells.free_cell_of(hole));
+        let all = |_: usize| true;
+        let t = detour_target(&map, &det, &est, robot, &[], 6.0, 4.0, all)
+            .expect("the hole is worth a detour");
+        let c = map.cells.centres()[t.cell];
+        assert!(c.dist(hole) <= 2.2, "target {c:?}, hole {hole:?}");
+        assert!(t.value >= 4.0 && t.cost <= 6.0, "{t:?}");
+        // The same cell is the detection planner's own choice.
+        let global = coverage_target(&map, &det, &est, &visits, robot, &[]).unwrap();
+        assert_eq!(global.cell, t.cell);
+        // Out of reach, blocked, or with no point counted: no detour.
+        assert!(detour_target(&map, &det, &est, robot, &[], 2.0, 4.0, all).is_none());
+        assert!(
+            detour_target(&map, &det, &est, robot, &[t.cell], 6.0, 4.0, all).is_none_or(|u| map
+                .cells
+                .centres()[u.cell]
+                .dist(hole)
+                <= 4.5)
+        );
+        assert!(detour_target(&map, &det, &est, robot, &[], 6.0, 4.0, |_| false).is_none());
+        // Worth less than asked: none.
+        assert!(detour_target(&map, &det, &est, robot, &[], 6.0, 1e6, all).is_none());
+    }
 }

@@ -30,6 +30,7 @@
 use crate::systematic::systematic_path;
 use radloc_core::Region;
 use radloc_core::math::{Point, Real};
+use radloc_filter::DetectionMap;
 
 /// How far ahead of the current progress (m of path) the robot's nearest
 /// path point is looked for.
@@ -173,6 +174,26 @@ impl Sweep {
         }
         let t = ((s - self.cum[k]) / len).clamp(0.0, 1.0);
         a + (b - a) * t
+    }
+
+    /// Per point of `det`'s grid, the largest arc length at which the path
+    /// passes within `within` m of it (sampled every 0.25 m of path);
+    /// −∞ for a point it never passes. Once the progress is beyond it, the
+    /// rest of the sweep adds little to that point.
+    pub fn last_passes(&self, det: &DetectionMap, within: Real) -> Vec<Real> {
+        let mut last = vec![Real::NEG_INFINITY; det.points().len()];
+        let len = self.length();
+        if self.path.len() < 2 || !len.is_finite() {
+            return last;
+        }
+        let samples = ((len / 0.25).ceil() as usize).min(10_000_000);
+        for i in 0..=samples {
+            let s = len * i as Real / samples.max(1) as Real;
+            det.for_points_near(self.point_at(s), within, |k, _, _| {
+                last[k] = last[k].max(s);
+            });
+        }
+        last
     }
 
     /// Updates the progress from the robot's position and returns the
@@ -324,6 +345,45 @@ mod tests {
         for (k, x) in vertical.iter().enumerate() {
             assert!((x - (1.0 + 2.0 * k as Real)).abs() < 1e-9, "{vertical:?}");
         }
+    }
+
+    #[test]
+    fn last_passes_along_a_line() {
+        use radloc_filter::detection::{DEFAULT_CUTOFF, DetectionConfig};
+        let r = rectangle_10_by_6();
+        let det = DetectionMap::new(DetectionConfig {
+            region: r.clone(),
+            height: 0.5,
+            dead_time: 2e-5,
+            sample_period: 1.0,
+            confidence: 0.95,
+            min_gain: 12.0,
+            grid: 0.5,
+            exclusion: 1.0,
+            white_var: 0.0,
+            background_variation: 65.0,
+            background_length: 3.0,
+            cutoff: DEFAULT_CUTOFF,
+        });
+        // Along y = 1 from x = 1 to x = 9: 8 m.
+        let s = Sweep::along(vec![Point::new(1.0, 1.0), Point::new(9.0, 1.0)]);
+        let last = s.last_passes(&det, 1.0);
+        let at = |x: Real, y: Real| {
+            let k = det
+                .points()
+                .iter()
+                .position(|p| p.dist(Point::new(x, y)) < 1e-9)
+                .unwrap();
+            last[k]
+        };
+        // (5.25, 1.75) is 0.75 m off the line: last within 1 m of it at
+        // x = 5.25 + √(1 − 0.75²) = 5.911, s = 4.911, sampled every 0.25 m.
+        let l = at(5.25, 1.75);
+        assert!(l > 4.911 - 0.25 && l <= 4.911, "{l}");
+        // Past the line's end, within 1 m of (9, 1): its last sample.
+        assert_eq!(at(9.25, 1.25), 8.0);
+        // 2.25 m off the line: never passed.
+        assert_eq!(at(5.25, 3.25), Real::NEG_INFINITY);
     }
 
     #[test]

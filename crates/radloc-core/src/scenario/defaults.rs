@@ -248,6 +248,10 @@ pub const KEYS: &[TableDoc] = &[
                 "sweep_angle",
                 "Angle of the sweep planner's lines to the x axis (degrees; 90: lines along y).",
             ),
+            (
+                "sweep_detour",
+                "Path cost (m) within which the sweep planner turns aside to a cell that the rest of its lawn-mower leaves above the detection target (a detour now, not a return trip after the sweep); 0: never.",
+            ),
         ],
     },
 ];

@@ -345,6 +345,9 @@ pub struct PlannerParams {
     pub sweep_spacing: Real,
     /// Angle (degrees) of the sweep planner's lines to the x axis.
     pub sweep_angle: Real,
+    /// Path cost (m) within which the sweep planner turns aside to a cell
+    /// the rest of its lawn-mower leaves above the target (0: never).
+    pub sweep_detour: Real,
 }
 
 /// A validated scenario.
@@ -1209,6 +1212,7 @@ impl Scenario {
             },
             sweep_spacing: positive("planner.sweep_spacing", p.sweep_spacing)?,
             sweep_angle: finite("planner.sweep_angle", p.sweep_angle)?,
+            sweep_detour: non_negative("planner.sweep_detour", p.sweep_detour)?,
         };
 
         check_sizes(&region, &detector, &robot, &survey, &planner)

@@ -320,6 +320,9 @@ pub struct RawPlanner {
     pub sweep_spacing: f64,
     /// Angle (degrees) of the sweep planner's lines to the x axis.
     pub sweep_angle: f64,
+    /// Path cost (m) within which the sweep planner turns aside to a
+    /// cell the rest of its lawn-mower leaves above the target; 0: never.
+    pub sweep_detour: f64,
 }
 
 impl Default for RawPlanner {
@@ -341,6 +344,7 @@ impl Default for RawPlanner {
             curiosity_tie: 0.01,
             sweep_spacing: 2.0,
             sweep_angle: 90.0,
+            sweep_detour: 6.0,
         }
     }
 }
