@@ -242,6 +242,22 @@ fn bench(c: &mut Criterion) {
                 )
             },
         );
+        // Every DETOUR_EVERY-th decision on the path looks for a detour
+        // (the value of every cell within planner.sweep_detour).
+        let mut searching = sweep.clone();
+        for _ in 2..radloc_planner::active::DETOUR_EVERY {
+            searching.decide(&ws);
+        }
+        c.bench_function(
+            &format!("decision, sweep planner, detour search, {name} ({cells} cells)"),
+            |b| {
+                b.iter_batched(
+                    || searching.clone(),
+                    |mut p| black_box(p.decide(black_box(&ws))),
+                    BatchSize::SmallInput,
+                )
+            },
+        );
         let mut paper = ActivePlanner::new();
         paper.prepare(&dmap);
         let mut seen = Visits::new(dmap.cells.len(), dmap.survey.min_samples_per_cell);
