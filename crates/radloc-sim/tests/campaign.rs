@@ -19,7 +19,9 @@
 //! ```
 //!
 //! (10 000 runs; `RADLOC_CAMPAIGN_RUNS=N` for another count,
-//! `RADLOC_CAMPAIGN_ONLY=8980,9014` for the runs of those numbers). The filter
+//! `RADLOC_CAMPAIGN_ONLY=8980,9014` for the runs of those numbers,
+//! `RADLOC_CAMPAIGN_SETS='planner.kind="sweep";survey.stop="detection"'`
+//! for `--set` overrides on every site, separated by `;`). The filter
 //! runs with 300 particles for speed; the planner's safety rules do not
 //! depend on the particle count.
 
@@ -250,8 +252,16 @@ fn one_run(run: u64, particles: usize) -> RunCheck {
         non_finite: Vec::new(),
     };
     let caught = catch_unwind(AssertUnwindSafe(|| {
-        let s = generate(run, &[format!("filter.particles={particles}")])
-            .map_err(|e| format!("generated site invalid: {e}"))?;
+        let mut sets = vec![format!("filter.particles={particles}")];
+        if let Ok(extra) = std::env::var("RADLOC_CAMPAIGN_SETS") {
+            sets.extend(
+                extra
+                    .split(';')
+                    .filter(|e| !e.trim().is_empty())
+                    .map(String::from),
+            );
+        }
+        let s = generate(run, &sets).map_err(|e| format!("generated site invalid: {e}"))?;
         check_run(&s, run)
     }));
     match caught {
