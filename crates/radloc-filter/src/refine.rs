@@ -58,6 +58,10 @@ pub const SCAN_CANDIDATES: usize = 8;
 /// See [`SCAN_CANDIDATES`] (m).
 pub const SCAN_SEPARATION: Real = 2.0;
 
+/// Sources of a refined model closer than this (m) are one source
+/// (`Problem::merge_coincident`).
+pub const COINCIDENT: Real = 0.01;
+
 /// Points of the coarse grid on which the scan's profiled information is
 /// computed (at most about; the spacing is at least 1 m).
 const PROFILE_POINTS: usize = 1500;
@@ -1585,7 +1589,13 @@ impl<'a> Problem<'a> {
                 break;
             }
         }
-        self.report(f, threshold, removals)
+        // Two sources fitted at one point are one source: the model cannot
+        // tell their shares apart, and its covariance does not exist.
+        let merged = self.merge_coincident(f);
+        if merged.1 {
+            removals = None;
+        }
+        self.report(merged.0, threshold, removals)
     }
 
     /// One step of the backward pass: `f` without its least useful source
@@ -1720,6 +1730,35 @@ impl<'a> Problem<'a> {
             }
         }
         None
+    }
+
+    /// `f` with every pair of sources closer than [`COINCIDENT`] m made
+    /// one (the intensities summed, at the brighter one's position) and
+    /// refitted; true when it changed.
+    fn merge_coincident(&self, mut f: Fit) -> (Fit, bool) {
+        let mut changed = false;
+        'again: loop {
+            let n = f.params.sources();
+            for a in 0..n {
+                for b in a + 1..n {
+                    let (xa, ya, qa) = f.params.source(a);
+                    let (xb, yb, qb) = f.params.source(b);
+                    if Point::new(xa, ya).dist(Point::new(xb, yb)) < COINCIDENT {
+                        let (x, y) = if qa >= qb { (xa, ya) } else { (xb, yb) };
+                        let mut p = f.params.without(b).without(a);
+                        p.push_source(Source {
+                            x,
+                            y,
+                            intensity: qa + qb,
+                        });
+                        f = self.prune_faint(self.fit(p, 100));
+                        changed = true;
+                        continue 'again;
+                    }
+                }
+            }
+            return (f, changed);
+        }
     }
 
     /// Removes sources fainter than 1 cps at 1 m, refitting after.
@@ -2207,6 +2246,38 @@ mod tests {
             );
             assert!(r.log_likelihood > -6000.0, "{}", r.log_likelihood);
         }
+    }
+
+    #[test]
+    fn coincident_sources_are_merged_into_one() {
+        let (cfg, truth, ms) = one_source();
+        let pr = Problem::new(&cfg, &ms);
+        let half = |dx: Real| Source {
+            x: truth[0].x + dx,
+            y: truth[0].y,
+            intensity: 0.5 * truth[0].intensity,
+        };
+        // Two halves at one point: one source of the whole intensity.
+        let two = pr.fit(pr.start(500.0, &[half(0.0), half(0.0)]), 100);
+        let (one, changed) = pr.merge_coincident(two);
+        assert!(changed);
+        assert_eq!(one.params.sources(), 1);
+        let (x, y, q) = one.params.source(0);
+        assert!(
+            Point::new(x, y).dist(Point::new(12.0, 7.0)) < 0.01,
+            "({x}, {y})"
+        );
+        assert!((q / 8000.0 - 1.0).abs() < 0.02, "{q}");
+        // Its covariance exists, so every sd is finite.
+        let r = pr.report(one, 12.0, None);
+        assert!(r.sources[0].sd_x.is_finite() && r.sources[0].sd_intensity.is_finite());
+        assert!(r.background_sd.is_finite());
+        // Sources 1 m apart are left as they are.
+        let apart = pr.fit(pr.start(500.0, &[half(-0.5), half(0.5)]), 100);
+        let k = apart.params.sources();
+        let (kept, changed) = pr.merge_coincident(apart);
+        assert!(!changed);
+        assert_eq!(kept.params.sources(), k);
     }
 
     /// One 8000 cps source at (12, 7) over 500 cps with a 65 cps field:
