@@ -154,16 +154,31 @@ pub fn detour_target(
     }
     let cost = costs_from_start(cells, start, map.planner.eight_connected);
     let model = CoverageModel::new(map, det, estimate);
+    best_per_cost(
+        cells.size,
+        &cost,
+        near.into_iter().filter(|&k| cost[k] <= reach),
+        |k| model.value_where(k, &counts),
+        min_value.max(MIN_VALUE),
+    )
+}
+
+/// Of the cells `candidates` (in order), the one with the highest value /
+/// (path cost + `size`) among those worth at least `min_value`.
+fn best_per_cost(
+    size: Real,
+    cost: &[Real],
+    candidates: impl Iterator<Item = usize>,
+    value: impl Fn(usize) -> Real,
+    min_value: Real,
+) -> Option<CoverageTarget> {
     let mut best: Option<(Real, CoverageTarget)> = None;
-    for k in near {
-        if cost[k].is_nan() || cost[k] > reach {
+    for k in candidates {
+        let value = value(k);
+        if value < min_value {
             continue;
         }
-        let value = model.value_where(k, &counts);
-        if value < min_value.max(MIN_VALUE) {
-            continue;
-        }
-        let score = value / (cost[k] + cells.size);
+        let score = value / (cost[k] + size);
         if best.is_none_or(|b| score > b.0) {
             best = Some((
                 score,
@@ -196,28 +211,9 @@ pub fn coverage_target(
         .filter(|&k| robot.dist(cells.centres()[k]) <= REACHED);
     let cost = costs_from_start(cells, start, map.planner.eight_connected);
     let model = CoverageModel::new(map, det, estimate);
-    let mut best: Option<(Real, CoverageTarget)> = None;
-    for k in 0..cells.len() {
-        if Some(k) == own || !cost[k].is_finite() || blocked.contains(&k) {
-            continue;
-        }
-        let value = model.value(k);
-        if value < MIN_VALUE {
-            continue;
-        }
-        let score = value / (cost[k] + cells.size);
-        if best.is_none_or(|b| score > b.0) {
-            best = Some((
-                score,
-                CoverageTarget {
-                    cell: k,
-                    value,
-                    cost: cost[k],
-                },
-            ));
-        }
-    }
-    if let Some((_, t)) = best {
+    let candidates = (0..cells.len())
+        .filter(|&k| Some(k) != own && cost[k].is_finite() && !blocked.contains(&k));
+    if let Some(t) = best_per_cost(cells.size, &cost, candidates, |k| model.value(k), MIN_VALUE) {
         return Some(t);
     }
     (0..cells.len())

@@ -349,21 +349,12 @@ mod tests {
 
     #[test]
     fn last_passes_along_a_line() {
-        use radloc_filter::detection::{DEFAULT_CUTOFF, DetectionConfig};
-        let r = rectangle_10_by_6();
+        use radloc_filter::detection::DetectionConfig;
+        // The reference site's map settings (a 0.5 m grid) on a rectangle.
+        let reference = radloc_core::Scenario::load(None, &[]).unwrap();
         let det = DetectionMap::new(DetectionConfig {
-            region: r.clone(),
-            height: 0.5,
-            dead_time: 2e-5,
-            sample_period: 1.0,
-            confidence: 0.95,
-            min_gain: 12.0,
-            grid: 0.5,
-            exclusion: 1.0,
-            white_var: 0.0,
-            background_variation: 65.0,
-            background_length: 3.0,
-            cutoff: DEFAULT_CUTOFF,
+            region: rectangle_10_by_6(),
+            ..DetectionConfig::from_scenario(&reference)
         });
         // Along y = 1 from x = 1 to x = 9: 8 m.
         let s = Sweep::along(vec![Point::new(1.0, 1.0), Point::new(9.0, 1.0)]);
