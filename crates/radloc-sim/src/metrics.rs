@@ -146,6 +146,9 @@ pub struct ScoreFold {
     iterations: usize,
     /// Per true source: its localizing iterations' (first, count, errors).
     sources: Vec<SourceFold>,
+    /// Whether the localizing iterations' errors are kept (they grow with
+    /// the run), or only counted ([`ScoreFold::counting`]).
+    only_count: bool,
     false_positives: usize,
     valid: usize,
     with_false_positive: usize,
@@ -157,10 +160,21 @@ pub struct ScoreFold {
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 struct SourceFold {
     first: Option<usize>,
+    count: usize,
     errors: Vec<Real>,
 }
 
 impl ScoreFold {
+    /// A fold that counts the localizing iterations without keeping their
+    /// errors: its metrics have every figure but the sources' `errors`,
+    /// which are empty, and its memory does not grow with the run.
+    pub fn counting() -> Self {
+        Self {
+            only_count: true,
+            ..Self::default()
+        }
+    }
+
     /// Folds the next iteration's score.
     pub fn push(&mut self, s: &IterationScore) {
         self.iterations += 1;
@@ -171,7 +185,10 @@ impl ScoreFold {
         for (f, e) in self.sources.iter_mut().zip(&s.errors) {
             if let Some(e) = *e {
                 f.first.get_or_insert(self.iterations);
-                f.errors.push(e);
+                f.count += 1;
+                if !self.only_count {
+                    f.errors.push(e);
+                }
             }
         }
         self.false_positives += s.false_positives;
@@ -190,7 +207,8 @@ impl ScoreFold {
     }
 
     /// The run metrics of the folded iterations followed by `tail` (the
-    /// last of them gives the final-iteration figures).
+    /// last of them gives the final-iteration figures). A
+    /// [`ScoreFold::counting`] fold leaves every source's `errors` empty.
     pub fn metrics(&self, labels: &[String], tail: &[IterationScore]) -> RunMetrics {
         let mut all = self.clone();
         for s in tail {
@@ -207,11 +225,11 @@ impl ScoreFold {
                 let final_error = last.and_then(|s| s.errors.get(j).copied().flatten());
                 SourceRunMetrics {
                     label: label.clone(),
-                    ever_localized: !f.errors.is_empty(),
+                    ever_localized: f.count > 0,
                     localized_at_end: final_error.is_some(),
                     first_localized_iteration: f.first,
                     localized_fraction: if n > 0 {
-                        f.errors.len() as Real / n as Real
+                        f.count as Real / n as Real
                     } else {
                         0.0
                     },
@@ -310,7 +328,22 @@ mod tests {
             }
             assert_eq!(f.iterations(), split);
             assert_eq!(f.metrics(&labels, &scores[split..]), all, "split {split}");
+            // Counting only: the same metrics but the errors' lists.
+            let mut c = ScoreFold::counting();
+            for s in &scores[..split] {
+                c.push(s);
+            }
+            let mut bare = all.clone();
+            for s in &mut bare.sources {
+                s.errors.clear();
+            }
+            assert_eq!(c.metrics(&labels, &scores[split..]), bare, "split {split}");
         }
+        // S2 is localized at t = 1, 4, 7, 10: 4 of 12 iterations.
+        let c = ScoreFold::counting().metrics(&labels, &scores);
+        assert!(c.sources.iter().all(|s| s.errors.is_empty()));
+        assert!((c.sources[1].localized_fraction - 4.0 / 12.0).abs() < 1e-12);
+        assert!(c.sources[1].ever_localized);
     }
 
     #[test]

@@ -123,9 +123,10 @@ pub trait SurveyObserver {
     /// ([`SurveyRun::records`], [`IterationView::trajectory`]). When it
     /// does not, a replay keeps only the last record and score (the counts
     /// of iterations and modes are kept whole, the other scores folded,
-    /// [`ScoreFold`]), and the view's trajectory is empty: the memory then
-    /// grows with a recording's length only by its measurements and what
-    /// is kept per reading (the localizing errors, the confirmation's
+    /// [`ScoreFold`], counting the localizing iterations: the metrics'
+    /// per-iteration `errors` are then empty), and the view's trajectory
+    /// is empty: the memory then grows with a recording's length only by
+    /// its measurements and what is kept per reading (the confirmation's
     /// columns, the final fit's). Default: it does.
     fn keeps_history(&self) -> bool {
         true
@@ -935,7 +936,9 @@ pub fn replay(
     let keep = observer.keeps_history();
     let mut records = Vec::new();
     let mut scores = Vec::new();
-    let mut fold = ScoreFold::default();
+    // Without history only the counts are folded: a localize of a long
+    // recording keeps no error per iteration (its summary reports none).
+    let mut fold = ScoreFold::counting();
     let mut trajectory = Vec::new();
     let mut last_estimate = None;
     let mut fallbacks_apart = 0;

@@ -161,7 +161,14 @@ fn a_replay_without_history_ends_as_one_with_it() {
         serde_json::to_string(lean.records.last().unwrap()).unwrap(),
         serde_json::to_string(full.records.last().unwrap()).unwrap()
     );
-    assert_eq!(lean.metrics(), full.metrics());
+    // The lean replay counts the localizing iterations without keeping
+    // their errors: every other figure is the same.
+    let mut bare = full.metrics();
+    assert!(bare.sources.iter().any(|s| !s.errors.is_empty()));
+    for s in &mut bare.sources {
+        s.errors.clear();
+    }
+    assert_eq!(lean.metrics(), bare);
     assert_eq!(lean.refined, full.refined);
     assert_eq!(lean.end, full.end);
 }
