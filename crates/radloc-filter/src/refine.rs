@@ -604,7 +604,29 @@ struct Evaluation {
     lam: Vec<Real>,
     mu: Vec<Real>,
     dmu: Vec<Real>,
-    q: Vec<Real>,
+}
+
+/// A source's geometric factor at a reading, 1/(d² + D²) with
+/// `d2h` = D²: the one expression both the rates and their derivatives
+/// use (the derivatives recompute it rather than keep it a reading).
+#[inline]
+fn geometric(z: &Measurement, x: Real, y: Real, d2h: Real) -> Real {
+    1.0 / ((z.x - x).powi(2) + (z.y - y).powi(2) + d2h)
+}
+
+impl Evaluation {
+    /// The evaluation of the background alone (b₀ and the bumps) with the
+    /// sources' rates kept in μ and dμ/dλ: what
+    /// [`Problem::profile_grid`] takes. The true rates are dropped (they
+    /// are not needed there).
+    fn into_field(self) -> Self {
+        Self {
+            src: Vec::new(),
+            lam: Vec::new(),
+            mu: self.mu,
+            dmu: self.dmu,
+        }
+    }
 }
 
 /// A fitted model.
@@ -638,15 +660,19 @@ const REMOVAL_TESTED: usize = 8;
 /// summed in chunks of this many, in parallel (a long recording; a
 /// survey's refinements hold fewer and sum in one chunk).
 const NE_CHUNK: usize = 8192;
+/// Readings a trial's objective evaluates at a time
+/// ([`Problem::trial_objective`]), and in parallel chunks of.
+const TRIAL_BLOCK: usize = 8 * NE_CHUNK;
+const TRIAL_CHUNK: usize = 2048;
 
 /// A Levenberg-Marquardt fit in progress ([`Problem::run`]).
 struct Lm {
     p: Params,
     /// The damping.
     lm: Real,
-    /// The evaluation at `p`, and room for a trial's.
+    /// The evaluation at `p` (a trial is scored without one:
+    /// [`Problem::trial_objective`]).
     ev: Evaluation,
-    ev_cand: Evaluation,
     /// The readings' variances at `p`, and the weighted objective.
     v: Vec<Real>,
     s: Real,
@@ -656,7 +682,7 @@ struct Lm {
     /// The iteration the fit was given up at, when it was: its normal
     /// equations and the first trial's step if the test made it.
     pending: Option<Pending>,
-    /// Given up and put aside: `ev`, `ev_cand` and `v` are emptied (a
+    /// Given up and put aside: `ev` and `v` are emptied (a
     /// fit over 10^5 readings holds some 10 MB in them) and made again
     /// from `p` when the fit resumes: the same numbers, as they are a
     /// function of `p` alone.
@@ -667,7 +693,6 @@ impl Lm {
     /// The fit given up, its per-reading buffers freed.
     fn shelve(mut self: Box<Self>) -> Box<Self> {
         self.ev = Evaluation::default();
-        self.ev_cand = Evaluation::default();
         self.v = Vec::new();
         self.shelved = true;
         self
@@ -717,24 +742,15 @@ impl<'a> Problem<'a> {
     }
 
     /// True rate, detected rate and its derivative by the true rate of
-    /// reading `i` under `theta` with sources `src` (x, y, I); the source
-    /// terms' 1/(d² + D²) are pushed onto `q`.
-    fn eval(
-        &self,
-        theta: &[Real],
-        src: &[(Real, Real, Real)],
-        i: usize,
-        q: &mut Vec<Real>,
-    ) -> (Real, Real, Real) {
+    /// reading `i` under `theta` with sources `src` (x, y, I).
+    fn eval(&self, theta: &[Real], src: &[(Real, Real, Real)], i: usize) -> (Real, Real, Real) {
         let z = &self.ms[i];
         let d2h = self.cfg.height * self.cfg.height;
         let mut lam = theta[0];
         self.basis
             .for_each(i, z.position(), |k, v| lam += theta[1 + k] * v);
         for &(x, y, l) in src {
-            let qi = 1.0 / ((z.x - x).powi(2) + (z.y - y).powi(2) + d2h);
-            q.push(qi);
-            lam += l * qi;
+            lam += l * geometric(z, x, y, d2h);
         }
         let lam = lam.max(0.0);
         let tau = self.cfg.dead_time;
@@ -755,41 +771,28 @@ impl<'a> Problem<'a> {
         ev.lam.clear();
         ev.mu.clear();
         ev.dmu.clear();
-        ev.q.clear();
         let n = self.ms.len();
         if n > chunk {
             // Each reading's rates by themselves: in parallel by chunks,
             // the same numbers.
-            let k = ev.src.len();
             ev.lam.resize(n, 0.0);
             ev.mu.resize(n, 0.0);
             ev.dmu.resize(n, 0.0);
-            ev.q.resize(n * k, 0.0);
             let src = &ev.src;
-            // The chunks' source terms (none without sources).
-            let qs: Vec<&mut [Real]> = if k > 0 {
-                ev.q.chunks_mut(chunk * k).collect()
-            } else {
-                (0..n.div_ceil(chunk)).map(|_| &mut [][..]).collect()
-            };
             ev.lam
                 .par_chunks_mut(chunk)
                 .zip(ev.mu.par_chunks_mut(chunk))
                 .zip(ev.dmu.par_chunks_mut(chunk))
-                .zip(qs)
                 .enumerate()
-                .for_each(|(c, (((lam, mu), dmu), q))| {
-                    let mut qi = Vec::with_capacity(k);
+                .for_each(|(c, ((lam, mu), dmu))| {
                     for (r, ((l, m), d)) in lam.iter_mut().zip(mu).zip(dmu).enumerate() {
-                        qi.clear();
-                        (*l, *m, *d) = self.eval(&p.theta, src, c * chunk + r, &mut qi);
-                        q[r * k..(r + 1) * k].copy_from_slice(&qi);
+                        (*l, *m, *d) = self.eval(&p.theta, src, c * chunk + r);
                     }
                 });
             return;
         }
         for i in 0..n {
-            let (lam, mu, dmu) = self.eval(&p.theta, &ev.src, i, &mut ev.q);
+            let (lam, mu, dmu) = self.eval(&p.theta, &ev.src, i);
             ev.lam.push(lam);
             ev.mu.push(mu);
             ev.dmu.push(dmu);
@@ -836,6 +839,38 @@ impl<'a> Problem<'a> {
         for i in 0..self.ms.len() {
             let e = self.ms[i].cps - ev.mu[i];
             s += 0.5 * e * e / v[i];
+        }
+        s + self.prior_term(p)
+    }
+
+    /// [`Problem::weighted_objective`] at `p`, evaluated on the way by
+    /// blocks of readings (in parallel within a block, the sum in reading
+    /// order: the same number, without an evaluation a reading).
+    fn trial_objective(&self, p: &Params, v: &[Real]) -> Real {
+        let src: Vec<(Real, Real, Real)> = (0..p.sources()).map(|j| p.source(j)).collect();
+        let n = self.ms.len();
+        let mut mu = vec![0.0; n.min(TRIAL_BLOCK)];
+        let mut s = 0.0;
+        for start in (0..n).step_by(TRIAL_BLOCK) {
+            let block = &mut mu[..(n - start).min(TRIAL_BLOCK)];
+            let chunk = |(c, out): (usize, &mut [Real])| {
+                for (r, m) in out.iter_mut().enumerate() {
+                    *m = self.eval(&p.theta, &src, start + c * TRIAL_CHUNK + r).1;
+                }
+            };
+            if block.len() > TRIAL_CHUNK {
+                block
+                    .par_chunks_mut(TRIAL_CHUNK)
+                    .enumerate()
+                    .for_each(chunk);
+            } else {
+                chunk((0, block));
+            }
+            for (r, m) in block.iter().enumerate() {
+                let i = start + r;
+                let e = self.ms[i].cps - m;
+                s += 0.5 * e * e / v[i];
+            }
         }
         s + self.prior_term(p)
     }
@@ -976,13 +1011,13 @@ impl<'a> Problem<'a> {
     ) {
         let z = &self.ms[i];
         let dmu = ev.dmu[i];
-        let k = ev.src.len();
+        let d2h = self.cfg.height * self.cfg.height;
         bumps.clear();
         self.basis
             .for_each(i, z.position(), |kb, b| bumps.push((kb, dmu * b)));
         border[0] = dmu;
         for (j, &(x, y, l)) in ev.src.iter().enumerate() {
-            let q = ev.q[i * k + j];
+            let q = geometric(z, x, y, d2h);
             let c = dmu * l * 2.0 * q * q;
             border[1 + 3 * j] = c * (z.x - x);
             border[2 + 3 * j] = c * (z.y - y);
@@ -1001,8 +1036,11 @@ impl<'a> Problem<'a> {
     /// candidate beside a strong source score the small misfits of its
     /// position). On a coarse grid ([`PROFILE_POINTS`]), readings within
     /// [`PROFILE_CUTOFF`] (at most [`PROFILE_READINGS`] of them, evenly
-    /// sampled); `None` when H is not definite.
+    /// sampled); `None` when H is not definite. `ev` is the evaluation at
+    /// `p` made [`Evaluation::into_field`] (no copy of it is made: the
+    /// memory of a long recording's scan).
     fn profile_grid(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Option<ProfileGrid> {
+        debug_assert!(ev.src.is_empty());
         let n = self.ms.len();
         // The background alone (b₀ and the bumps): the found sources
         // enter through the rates, as in the detection map.
@@ -1010,26 +1048,19 @@ impl<'a> Problem<'a> {
             theta: p.theta[..1 + p.m].to_vec(),
             m: p.m,
         };
-        let ev = Evaluation {
-            src: Vec::new(),
-            lam: Vec::new(),
-            mu: ev.mu.clone(),
-            dmu: ev.dmu.clone(),
-            q: Vec::new(),
-        };
-        let (p, ev) = (&field, &ev);
+        let p = &field;
         let (h, _) = self.normal_equations(p, ev, v);
         let fac = h.factor(0.0)?;
         let (m, nb) = (p.m, p.theta.len() - p.m);
-        // Every reading's derivatives, flattened.
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut flat: Vec<(usize, Real)> = Vec::new();
         // Every `stride`-th reading, its weight times `stride`, when there
         // are more than PROFILE_READINGS (a long recording): S and u are
         // sums over the readings near a point, and a share of them
         // estimates each.
         let stride = n.div_ceil(self.profile_readings.max(1)).max(1);
         let sampled: Vec<usize> = (0..n).step_by(stride).collect();
+        // The sampled readings' derivatives, flattened.
+        let mut offsets = Vec::with_capacity(sampled.len() + 1);
+        let mut flat: Vec<(usize, Real)> = Vec::new();
         let mut borders = vec![0.0; sampled.len() * nb];
         let mut bumps = Vec::new();
         offsets.push(0);
@@ -1154,7 +1185,6 @@ impl<'a> Problem<'a> {
             p,
             lm: 1e-3,
             ev,
-            ev_cand: Evaluation::default(),
             v,
             s,
             hopeless: 0,
@@ -1191,7 +1221,6 @@ impl<'a> Problem<'a> {
                 p,
                 lm,
                 ev,
-                ev_cand,
                 v,
                 s,
                 hopeless,
@@ -1249,12 +1278,11 @@ impl<'a> Problem<'a> {
                     *t += d;
                 }
                 if self.in_bounds(&cand) {
-                    self.evaluate(&cand, ev_cand);
-                    let sc = self.weighted_objective(&cand, ev_cand, v);
+                    let sc = self.trial_objective(&cand, v);
                     if sc <= *s {
                         let gained = *s - sc;
                         *p = cand;
-                        std::mem::swap(ev, ev_cand);
+                        self.evaluate(p, ev);
                         *lm = (*lm * 0.3).max(1e-9);
                         improved = true;
                         *v = self.variances(ev);
@@ -1365,17 +1393,25 @@ impl<'a> Problem<'a> {
     /// source against what the field left over, not what a refit of both
     /// gains.
     fn scan_top(&self, f: &Fit, k: usize) -> Vec<(Point, Real, Real)> {
-        let n = self.ms.len();
         let ev = self.evaluated(&f.params);
         let v = self.variances(&ev);
+        // Only μ and dμ/dλ are needed from here on; the whitened residuals
+        // e and slopes a then take their place (a long recording's scan
+        // holds no other copy a reading).
+        let mut ev = ev.into_field();
         let profile = self.profile_grid(&f.params, &ev, &v);
-        let mut e = vec![0.0; n];
-        let mut a = vec![0.0; n];
-        for i in 0..n {
-            let sw = 1.0 / v[i].sqrt();
-            e[i] = (self.ms[i].cps - ev.mu[i]) * sw;
-            a[i] = ev.dmu[i] * sw;
+        for ((z, mu), (dmu, v)) in self
+            .ms
+            .iter()
+            .zip(&mut ev.mu)
+            .zip(ev.dmu.iter_mut().zip(&v))
+        {
+            let sw = 1.0 / v.sqrt();
+            *mu = (z.cps - *mu) * sw;
+            *dmu *= sw;
         }
+        drop(v);
+        let (e, a) = (ev.mu, ev.dmu);
         let (min, max) = self.cfg.region.bbox();
         let area = self.cfg.region.area().max(1.0);
         let step = (area / 20_000.0).sqrt().max(0.25);
@@ -2117,7 +2153,6 @@ mod tests {
             assert_eq!(whole.lam, by.lam);
             assert_eq!(whole.mu, by.mu);
             assert_eq!(whole.dmu, by.dmu);
-            assert_eq!(whole.q, by.q);
             assert_eq!(whole.lam.len(), ms.len());
         }
         let ev = pr.evaluated(&p);
@@ -2504,7 +2539,7 @@ mod tests {
     fn profile_at(pr: &Problem, p: &Params) -> ProfileGrid {
         let ev = pr.evaluated(p);
         let v = pr.variances(&ev);
-        pr.profile_grid(p, &ev, &v).unwrap()
+        pr.profile_grid(p, &ev.into_field(), &v).unwrap()
     }
 
     #[test]
