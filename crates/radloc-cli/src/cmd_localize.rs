@@ -6,7 +6,7 @@ use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use radloc_sim::survey::{
-    IterationView, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, replay,
+    IterationView, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, replay_owned,
 };
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -65,7 +65,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     for w in &input.warnings {
         eprintln!("radloc localize: warning: {w}");
     }
-    let ms = &input.measurements;
+    let rows = input.measurements.len();
     let mut obs = a.figures.observer(&scenario, a.run.out.is_some(), false)?;
     let mut inputs = a.scenario.inputs();
     inputs.push(&a.measurements);
@@ -80,12 +80,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
         None => &mut SummaryOnly,
     };
     let mut progress = Progress {
-        bar: progress_bar(ms.len()),
+        bar: progress_bar(rows),
         inner,
     };
-    let run = replay(
+    // The run holds the measurements from here on (no second copy).
+    let run = replay_owned(
         &scenario,
-        ms,
+        input.measurements,
         seed,
         PlannerKind::Systematic,
         false,
@@ -134,7 +135,15 @@ mod tests {
             bar: progress_bar(ms.len()),
             inner: &mut inner,
         };
-        replay(&s, ms, seed, PlannerKind::Systematic, false, &mut p).unwrap();
+        replay_owned(
+            &s,
+            ms.to_vec(),
+            seed,
+            PlannerKind::Systematic,
+            false,
+            &mut p,
+        )
+        .unwrap();
         assert_eq!((p.bar.position(), p.bar.length()), (50, Some(50)));
         assert_eq!(inner.0, 50);
     }

@@ -119,8 +119,6 @@ pub struct Confirmer {
     xs: Vec<Real>,
     ys: Vec<Real>,
     rates: Vec<Real>,
-    /// Each reading's counting variance over Δt² (cps²), at its own rate.
-    counting: Vec<Real>,
     /// Reading indices (increasing) per square of side [`CELL`]: the
     /// squares' lists, and where each square's list is.
     lists: Vec<Vec<u32>>,
@@ -134,6 +132,12 @@ pub struct Confirmer {
     current: Vec<(Point, Vector4<Real>)>,
 }
 
+/// A reading's counting variance over Δt² (cps²) at its own rate `cps`.
+fn counting_variance(cfg: &ConfirmConfig, cps: Real) -> Real {
+    let dt = cfg.sample_period;
+    paralyzable_count_variance(cps.max(1.0).max(0.0), cfg.dead_time, dt) / (dt * dt)
+}
+
 fn cell_of(p: Point) -> (i64, i64) {
     ((p.x / CELL).floor() as i64, (p.y / CELL).floor() as i64)
 }
@@ -145,7 +149,6 @@ impl Confirmer {
             xs: Vec::new(),
             ys: Vec::new(),
             rates: Vec::new(),
-            counting: Vec::new(),
             lists: Vec::new(),
             grid: HashMap::new(),
             white_var: 0.0,
@@ -173,10 +176,6 @@ impl Confirmer {
         self.xs.push(z.x);
         self.ys.push(z.y);
         self.rates.push(z.cps);
-        let dt = self.cfg.sample_period;
-        self.counting.push(
-            paralyzable_count_variance(z.cps.max(1.0).max(0.0), self.cfg.dead_time, dt) / (dt * dt),
-        );
         if z.x.is_finite() && z.y.is_finite() && z.cps.is_finite() {
             let fresh = self.lists.len();
             let l = *self.grid.entry(cell_of(z.position())).or_insert(fresh);
@@ -191,6 +190,13 @@ impl Confirmer {
                 white_noise_variance_of(&self.rates, self.cfg.dead_time, self.cfg.sample_period);
             self.white_var = if w.is_finite() { w } else { 0.0 };
         }
+    }
+
+    /// Reading `i`'s counting variance over Δt² (cps²), at its own rate
+    /// (made when needed: a long recording keeps no column of them).
+    #[cfg(test)]
+    fn counting(&self, i: usize) -> Real {
+        counting_variance(&self.cfg, self.rates[i])
     }
 
     /// The readings within [`WINDOW`] of `p`, the latest [`MAX_READINGS`]
@@ -293,7 +299,9 @@ impl Confirmer {
             c.py.push(y);
             c.nu.push(self.rates[i]);
             // reading_variance(ν, τ, Δt, σ_w²), its counting part kept.
-            c.wt.push(1.0 / (self.counting[i] + self.white_var).max(1e-6));
+            c.wt.push(
+                1.0 / (counting_variance(&self.cfg, self.rates[i]) + self.white_var).max(1e-6),
+            );
             let mut l = 0.0;
             for (k, s) in est.sources.iter().enumerate() {
                 if k != j && s.intensity.is_finite() {
@@ -691,7 +699,7 @@ mod tests {
         assert!(c.white_variance() >= 0.0);
         for (i, z) in ms.iter().enumerate() {
             let v = crate::refine::reading_variance(z.cps.max(1.0), 2e-5, 1.0, c.white_variance());
-            assert_eq!((c.counting[i] + c.white_variance()).max(1e-6), v);
+            assert_eq!((c.counting(i) + c.white_variance()).max(1e-6), v);
         }
     }
 

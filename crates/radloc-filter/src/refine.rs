@@ -232,27 +232,36 @@ pub fn white_noise_variance_of(cps: &[Real], tau: Real, dt: Real) -> Real {
     if cps.len() < 8 {
         return 0.0;
     }
-    let mut d: Vec<Real> = cps.windows(2).map(|w| w[1] - w[0]).collect();
-    let med_d = median(&mut d);
-    let mut dev: Vec<Real> = d.iter().map(|x| (x - med_d).abs()).collect();
-    let mad = median(&mut dev) * 1.482_602_218_505_602;
+    // One buffer for the three medians (each is of a multiset, whatever
+    // order the one before left).
+    let mut buf: Vec<Real> = Vec::with_capacity(cps.len());
+    buf.extend(cps.windows(2).map(|w| w[1] - w[0]));
+    let med_d = median(&mut buf);
+    for x in &mut buf {
+        *x = (*x - med_d).abs();
+    }
+    let mad = median(&mut buf) * 1.482_602_218_505_602;
     let noise = 0.5 * mad * mad;
-    let mut z = cps.to_vec();
-    let med_z = median(&mut z);
+    buf.clear();
+    buf.extend_from_slice(cps);
+    let med_z = median(&mut buf);
     let counting = reading_variance(med_z, tau, dt, 0.0);
     (noise - counting).max(0.0)
 }
 
+/// The median of `v` (reordered), by selection: the middle element of the
+/// sorted order (total order), or the mean of the middle two.
 fn median(v: &mut [Real]) -> Real {
     if v.is_empty() {
         return 0.0;
     }
-    v.sort_by(|a, b| a.total_cmp(b));
     let n = v.len();
+    let (lower, &mut mid, _) = v.select_nth_unstable_by(n / 2, Real::total_cmp);
     if n % 2 == 1 {
-        v[n / 2]
+        mid
     } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
+        let below = lower.iter().copied().max_by(Real::total_cmp).unwrap_or(mid);
+        0.5 * (below + mid)
     }
 }
 
@@ -1996,6 +2005,28 @@ pub fn background_design(cfg: &RefineConfig, ms: &[Measurement]) -> BackgroundDe
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn median_by_selection_is_the_sorted_middle() {
+        assert_eq!(median(&mut []), 0.0);
+        assert_eq!(median(&mut [3.0, -1.0, 2.0]), 2.0);
+        // Even: the mean of the middle two of −1, 2, 3, 10.
+        assert_eq!(median(&mut [10.0, 3.0, -1.0, 2.0]), 2.5);
+        // Against a sort, on scrambled values with ties (odd and even n).
+        for n in [1usize, 2, 5, 64, 101, 1000] {
+            let v: Vec<Real> = (0..n)
+                .map(|i| ((i * 7919) % 97) as Real * 0.5 - 12.0)
+                .collect();
+            let mut sorted = v.clone();
+            sorted.sort_by(Real::total_cmp);
+            let want = if n % 2 == 1 {
+                sorted[n / 2]
+            } else {
+                0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
+            };
+            assert_eq!(median(&mut v.clone()).to_bits(), want.to_bits(), "n = {n}");
+        }
+    }
     use radloc_core::physics::{dead_time, expected_rate};
     use radloc_core::rng::{Stream, stream_rng};
     use radloc_core::scenario::Scenario;

@@ -22,6 +22,7 @@ use radloc_planner::kinematics::{arc, arc_points};
 use radloc_planner::systematic::systematic_samples;
 use radloc_planner::{Command, Mode, Planner, Visits};
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::time::Instant;
 
 /// Which survey to run.
@@ -921,7 +922,9 @@ fn replay_apart(
 }
 
 /// Feeds recorded (or pre-simulated) measurements to the filter: the
-/// offline localization, and the systematic survey.
+/// offline localization, and the systematic survey. The run keeps a copy
+/// of the measurements ([`SurveyRun::measurements`]); [`replay_owned`]
+/// moves them there instead.
 pub fn replay(
     scenario: &Scenario,
     measurements: &[Measurement],
@@ -930,6 +933,45 @@ pub fn replay(
     no_sources: bool,
     observer: &mut dyn SurveyObserver,
 ) -> Result<SurveyRun, FilterError> {
+    replay_cow(
+        scenario,
+        Cow::Borrowed(measurements),
+        seed,
+        kind,
+        no_sources,
+        observer,
+    )
+}
+
+/// [`replay`] of measurements the run then owns: no copy of them is made
+/// (a long recording is held once).
+pub fn replay_owned(
+    scenario: &Scenario,
+    measurements: Vec<Measurement>,
+    seed: RunSeed,
+    kind: PlannerKind,
+    no_sources: bool,
+    observer: &mut dyn SurveyObserver,
+) -> Result<SurveyRun, FilterError> {
+    replay_cow(
+        scenario,
+        Cow::Owned(measurements),
+        seed,
+        kind,
+        no_sources,
+        observer,
+    )
+}
+
+fn replay_cow(
+    scenario: &Scenario,
+    data: Cow<'_, [Measurement]>,
+    seed: RunSeed,
+    kind: PlannerKind,
+    no_sources: bool,
+    observer: &mut dyn SurveyObserver,
+) -> Result<SurveyRun, FilterError> {
+    let measurements: &[Measurement] = &data;
     let t0 = Instant::now();
     let mut engine = Engine::new(scenario, seed.rng(Stream::Filter), None);
     let truth = truth_points(scenario, no_sources);
@@ -1028,7 +1070,7 @@ pub fn replay(
         no_sources,
         records,
         counted: (!keep).then_some(modes),
-        measurements: measurements.to_vec(),
+        measurements: data.into_owned(),
         scores,
         folded: (!keep).then_some(fold),
         capped: false,
@@ -1063,5 +1105,5 @@ pub fn run_systematic(
     } else {
         PlannerKind::Systematic
     };
-    replay(scenario, &ms, filter_seed, kind, no_sources, observer)
+    replay_owned(scenario, ms, filter_seed, kind, no_sources, observer)
 }
