@@ -1526,25 +1526,22 @@ impl<'a> Problem<'a> {
             return self.white_var;
         }
         let ev = self.evaluated(&f.params);
-        let (mut e, mut c) = (Vec::with_capacity(n), Vec::with_capacity(n));
-        for i in 0..n {
-            let (lam, mu) = (ev.lam[i], ev.mu[i]);
-            e.push(self.ms[i].cps - mu);
-            c.push(reading_variance(
-                lam,
-                self.cfg.dead_time,
-                self.cfg.sample_period,
-                0.0,
-            ));
+        let e = |i: usize| self.ms[i].cps - ev.mu[i];
+        let c =
+            |i: usize| reading_variance(ev.lam[i], self.cfg.dead_time, self.cfg.sample_period, 0.0);
+        // Successive differences of the residuals, their deviations and
+        // the pairs' counting variances, in turn in one buffer (each median
+        // is of a multiset, whatever order the one before left).
+        let mut buf: Vec<Real> = Vec::with_capacity(n - 1);
+        buf.extend((1..n).map(|i| e(i) - e(i - 1)));
+        let med = median(&mut buf);
+        for x in &mut buf {
+            *x = (*x - med).abs();
         }
-        // Differences scaled to unit counting variance, so that a reading
-        // near a strong source does not dominate.
-        let mut d: Vec<Real> = (1..n).map(|i| e[i] - e[i - 1]).collect();
-        let med = median(&mut d.clone());
-        let mut dev: Vec<Real> = d.iter_mut().map(|x| (*x - med).abs()).collect();
-        let mad = median(&mut dev) * 1.482_602_218_505_602;
-        let mut cv: Vec<Real> = (1..n).map(|i| 0.5 * (c[i] + c[i - 1])).collect();
-        let counting = median(&mut cv);
+        let mad = median(&mut buf) * 1.482_602_218_505_602;
+        buf.clear();
+        buf.extend((1..n).map(|i| 0.5 * (c(i) + c(i - 1))));
+        let counting = median(&mut buf);
         (0.5 * mad * mad - counting).max(0.0)
     }
 
