@@ -23,7 +23,7 @@ use crate::record::{Entry, RecordError, is_record, read_record, scenario_digest}
 use radloc_core::measurement::Measurement;
 use radloc_core::num::Compact;
 use radloc_core::scenario::Scenario;
-use radloc_sim::csv_io::read_measurement_rows;
+use radloc_sim::csv_io::each_measurement_row;
 use radloc_sim::summary::InputSummary;
 use std::path::Path;
 
@@ -200,17 +200,17 @@ pub fn read_record_input(
 /// The usable rows of a measurements CSV (module docs).
 pub fn read_csv_input(path: &Path, scenario: &Scenario) -> Result<Input, RecordError> {
     let file = path.display().to_string();
-    let rows = read_measurement_rows(path)?;
     let region = &scenario.region;
     let limits = Limits::of(&scenario.detector);
     let mut s = InputSummary {
         format: "csv".into(),
-        rows: rows.len(),
         ..InputSummary::default()
     };
     let mut firsts = Firsts::default();
-    let mut out = Vec::with_capacity(rows.len());
-    for (line, z) in rows {
+    let mut out = Vec::new();
+    // Row by row as the file is read: neither its text nor a second list
+    // of its rows is held.
+    s.rows = each_measurement_row(path, |line, z| {
         let line = line as usize;
         if z.cps > limits.max_rate {
             s.skipped_impossible_rate += 1;
@@ -225,7 +225,8 @@ pub fn read_csv_input(path: &Path, scenario: &Scenario) -> Result<Input, RecordE
         } else {
             out.push(z);
         }
-    }
+    })?;
+    out.shrink_to_fit();
     s.used = out.len();
     if out.is_empty() {
         return Err(none_used(&file, &s));

@@ -43,21 +43,44 @@ pub fn parse_measurements(text: &str, file: &str) -> Result<Vec<Measurement>, Cs
 /// Reads a measurements CSV, each row with its line number (from 1, the
 /// header's line included).
 pub fn read_measurement_rows(path: &Path) -> Result<Vec<(u64, Measurement)>, CsvError> {
+    let mut out = Vec::new();
+    each_measurement_row(path, |line, z| out.push((line, z)))?;
+    Ok(out)
+}
+
+/// Reads a measurements CSV as a stream (the file's text is not held),
+/// passing each row and its line number to `each`, in order; the number
+/// of rows. On an error the rows before it have been passed.
+pub fn each_measurement_row(
+    path: &Path,
+    each: impl FnMut(u64, Measurement),
+) -> Result<usize, CsvError> {
     let file = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| CsvError::Io {
+    let f = std::fs::File::open(path).map_err(|source| CsvError::Io {
         file: file.clone(),
         error: source,
     })?;
-    parse_measurement_rows(&text, &file)
+    parse_rows(std::io::BufReader::new(f), &file, each)
 }
 
 /// [`parse_measurements`], each row with its line number.
 pub fn parse_measurement_rows(text: &str, file: &str) -> Result<Vec<(u64, Measurement)>, CsvError> {
+    let mut out = Vec::new();
+    parse_rows(text.as_bytes(), file, |line, z| out.push((line, z)))?;
+    Ok(out)
+}
+
+/// The rows of measurements CSV read from `reader`, each passed to `each`.
+fn parse_rows(
+    reader: impl std::io::Read,
+    file: &str,
+    mut each: impl FnMut(u64, Measurement),
+) -> Result<usize, CsvError> {
     let mut rdr = csv::ReaderBuilder::new()
         .trim(csv::Trim::All)
         .comment(Some(b'#'))
         .flexible(false)
-        .from_reader(text.as_bytes());
+        .from_reader(reader);
     let headers = rdr
         .headers()
         .map_err(|e| CsvError::File {
@@ -77,7 +100,8 @@ pub fn parse_measurement_rows(text: &str, file: &str) -> Result<Vec<(u64, Measur
         })?;
     }
     let heading = col("heading");
-    let mut out: Vec<(u64, Measurement)> = Vec::new();
+    let mut prev_t: Option<Real> = None;
+    let mut rows = 0;
     for rec in rdr.records() {
         let rec = rec.map_err(|e| {
             let line = e.position().map(|p| p.line()).unwrap_or(0);
@@ -114,15 +138,16 @@ pub fn parse_measurement_rows(text: &str, file: &str) -> Result<Vec<(u64, Measur
             Some(k) if !rec.get(k).unwrap_or("").is_empty() => Some(num(k, "heading")?),
             _ => None,
         };
-        if let Some((_, prev)) = out.last()
-            && t <= prev.t
+        if let Some(prev) = prev_t
+            && t <= prev
         {
             return Err(err(format!(
-                "rows out of time order: t = {t} is not after the previous row's t = {}",
-                prev.t
+                "rows out of time order: t = {t} is not after the previous row's t = {prev}"
             )));
         }
-        out.push((
+        prev_t = Some(t);
+        rows += 1;
+        each(
             line,
             Measurement {
                 t,
@@ -131,15 +156,15 @@ pub fn parse_measurement_rows(text: &str, file: &str) -> Result<Vec<(u64, Measur
                 heading,
                 cps,
             },
-        ));
+        );
     }
-    if out.is_empty() {
+    if rows == 0 {
         return Err(CsvError::File {
             file: file.into(),
             message: "no measurements".into(),
         });
     }
-    Ok(out)
+    Ok(rows)
 }
 
 /// Writes measurements as CSV (`t,x,y,heading,cps`); numbers round-trip
@@ -219,6 +244,23 @@ mod tests {
         let p = dir.join("m.csv");
         write_measurements(&p, &ms).unwrap();
         assert_eq!(read_measurements(&p).unwrap(), ms);
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
+    #[test]
+    fn a_file_is_read_as_a_stream_and_a_row_not_utf8_names_its_line() {
+        let dir = std::env::temp_dir().join(format!("radloc-csv-utf8-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("m.csv");
+        std::fs::write(&p, b"t,x,y,cps\n0,1,2,500\n1,1,2.5,510\n").unwrap();
+        let mut seen = Vec::new();
+        let n = each_measurement_row(&p, |line, z| seen.push((line, z.t, z.cps))).unwrap();
+        assert_eq!(n, 2);
+        assert_eq!(seen, [(2, 0.0, 500.0), (3, 1.0, 510.0)]);
+        assert_eq!(read_measurement_rows(&p).unwrap().len(), 2);
+        std::fs::write(&p, b"t,x,y,cps\n0,1,2,500\n1,1,2.5,\xff\xfe\n").unwrap();
+        let e = read_measurements(&p).unwrap_err().to_string();
+        assert!(e.contains("m.csv:3:") && e.contains("invalid utf-8"), "{e}");
         std::fs::remove_dir_all(&dir).ok();
     }
 }
