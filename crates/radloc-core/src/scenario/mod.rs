@@ -766,7 +766,7 @@ impl Scenario {
                 return Err(invalid(
                     &key,
                     format!(
-                        "sources[{i}] ({label}): activity_mbq must be non-negative, got {}",
+                        "sources[{i}] ({label}): activity_mbq must be finite and non-negative, got {}",
                         Compact(a)
                     ),
                 ));
@@ -796,7 +796,7 @@ impl Scenario {
             } else {
                 Err(invalid(
                     name,
-                    format!("{name} must be non-negative, got {}", Compact(v)),
+                    format!("{name} must be finite and non-negative, got {}", Compact(v)),
                 ))
             }
         };
@@ -1036,7 +1036,7 @@ impl Scenario {
             return Err(invalid(
                 "filter.resample_threshold",
                 format!(
-                    "filter.resample_threshold must be non-negative, got {}",
+                    "filter.resample_threshold must be finite and non-negative, got {}",
                     Compact(f.resample_threshold)
                 ),
             ));
