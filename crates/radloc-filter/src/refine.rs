@@ -856,26 +856,29 @@ impl<'a> Problem<'a> {
     /// blocks of readings (in parallel within a block, the sum in reading
     /// order: the same number, without an evaluation a reading).
     fn trial_objective(&self, p: &Params, v: &[Real]) -> Real {
+        self.trial_objective_by(p, v, TRIAL_BLOCK, TRIAL_CHUNK)
+    }
+
+    /// [`Problem::trial_objective`] by blocks of `block` readings, in
+    /// parallel chunks of `chunk`.
+    fn trial_objective_by(&self, p: &Params, v: &[Real], block: usize, chunk: usize) -> Real {
         let src: Vec<(Real, Real, Real)> = (0..p.sources()).map(|j| p.source(j)).collect();
         let n = self.ms.len();
-        let mut mu = vec![0.0; n.min(TRIAL_BLOCK)];
+        let mut mu = vec![0.0; n.min(block)];
         let mut s = 0.0;
-        for start in (0..n).step_by(TRIAL_BLOCK) {
-            let block = &mut mu[..(n - start).min(TRIAL_BLOCK)];
-            let chunk = |(c, out): (usize, &mut [Real])| {
+        for start in (0..n).step_by(block) {
+            let these = &mut mu[..(n - start).min(block)];
+            let part = |(c, out): (usize, &mut [Real])| {
                 for (r, m) in out.iter_mut().enumerate() {
-                    *m = self.eval(&p.theta, &src, start + c * TRIAL_CHUNK + r).1;
+                    *m = self.eval(&p.theta, &src, start + c * chunk + r).1;
                 }
             };
-            if block.len() > TRIAL_CHUNK {
-                block
-                    .par_chunks_mut(TRIAL_CHUNK)
-                    .enumerate()
-                    .for_each(chunk);
+            if these.len() > chunk {
+                these.par_chunks_mut(chunk).enumerate().for_each(part);
             } else {
-                chunk((0, block));
+                part((0, these));
             }
-            for (r, m) in block.iter().enumerate() {
+            for (r, m) in these.iter().enumerate() {
                 let i = start + r;
                 let e = self.ms[i].cps - m;
                 s += 0.5 * e * e / v[i];
@@ -2182,6 +2185,18 @@ mod tests {
             assert_eq!(whole.mu, by.mu);
             assert_eq!(whole.dmu, by.dmu);
             assert_eq!(whole.lam.len(), ms.len());
+        }
+        // A trial's objective without an evaluation, by blocks and chunks
+        // that do not divide the readings: the weighted objective, bit
+        // for bit (the variances those of another point, as in a trial).
+        let v = pr.variances(&pr.evaluated(&pr.start(470.0, &[])));
+        for q in [p.clone(), pr.start(470.0, &[])] {
+            let want = pr.weighted_objective(&q, &pr.evaluated(&q), &v);
+            for (block, chunk) in [(97, 13), (1000, 1000), (ms.len(), 7)] {
+                let got = pr.trial_objective_by(&q, &v, block, chunk);
+                assert_eq!(got.to_bits(), want.to_bits(), "{block} / {chunk}");
+            }
+            assert_eq!(pr.trial_objective(&q, &v).to_bits(), want.to_bits());
         }
         let ev = pr.evaluated(&p);
         let v = pr.variances(&ev);

@@ -113,7 +113,10 @@ fn overrides_apply_and_are_checked() {
     // An infinite distance is refused as not finite (it is not negative).
     for set in ["planner.sweep_detour=inf", "filter.resample_threshold=inf"] {
         let e = Scenario::load(None, &[set.into()]).unwrap_err().to_string();
-        assert!(e.contains("must be finite and non-negative, got inf"), "{e}");
+        assert!(
+            e.contains("must be finite and non-negative, got inf"),
+            "{e}"
+        );
     }
 }
 
