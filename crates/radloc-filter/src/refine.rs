@@ -62,6 +62,14 @@ pub const SCAN_SEPARATION: Real = 2.0;
 /// (`Problem::merge_coincident`).
 pub const COINCIDENT: Real = 0.01;
 
+/// A source's removal is also refitted from the model whose nearest other
+/// source within this distance (m) takes its intensity
+/// (`Problem::removal_starts`): next to a strong source the paralysed
+/// counter makes the likelihood of one source's intensity and position
+/// far from convex, and the refit from the model without it alone can stop
+/// in a poorer minimum, overstating what the removal costs.
+pub const TRANSFER_RADIUS: Real = 1.0;
+
 /// Points of the coarse grid on which the scan's profiled information is
 /// computed (at most about; the spacing is at least 1 m).
 const PROFILE_POINTS: usize = 1500;
@@ -582,6 +590,25 @@ impl Params {
         let k = 1 + self.m + 3 * j;
         p.theta.drain(k..k + 3);
         p
+    }
+    /// [`Params::without`] source `j`, its intensity added to the nearest
+    /// other source when one lies within `radius` (m); None otherwise.
+    fn handed_over(&self, j: usize, radius: Real) -> Option<Params> {
+        let (x, y, q) = self.source(j);
+        let at = Point::new(x, y);
+        let (k, _) = (0..self.sources())
+            .filter(|&k| k != j)
+            .map(|k| {
+                let (xk, yk, _) = self.source(k);
+                (k, at.dist(Point::new(xk, yk)))
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)))
+            .filter(|&(_, d)| d <= radius)?;
+        let mut p = self.without(j);
+        let k = if k > j { k - 1 } else { k };
+        let i = 1 + p.m + 3 * k + 2;
+        p.theta[i] = (p.theta[i].exp() + q).ln();
+        Some(p)
     }
 }
 
@@ -1654,28 +1681,44 @@ impl<'a> Problem<'a> {
             faint: None,
             within: REMOVAL_TESTED,
         };
-        let mut runs: Vec<Result<Fit, Box<Lm>>> = (0..f.params.sources())
-            .map(|j| self.run(self.begin(f.params.without(j)), 100, Some(removal)))
+        // Each removal from each of its starts (one, or two beside a close
+        // source: `removal_starts`), given up once hopeless.
+        let mut runs: Vec<Vec<Result<Fit, Box<Lm>>>> = (0..f.params.sources())
+            .map(|j| {
+                self.removal_starts(&f.params, j)
+                    .into_iter()
+                    .map(|p| self.run(self.begin(p), 100, Some(removal)))
+                    .collect()
+            })
             .collect();
         // The cheapest finished refit (the first on a tie).
-        let mut taken: Option<(usize, Real)> = None;
-        for (j, alt) in runs.iter().enumerate() {
-            if let Ok(alt) = alt
-                && taken.is_none_or(|(_, o)| alt.objective < o)
-            {
-                taken = Some((j, alt.objective));
+        let mut taken: Option<(usize, usize, Real)> = None;
+        for (j, starts) in runs.iter().enumerate() {
+            for (t, alt) in starts.iter().enumerate() {
+                if let Ok(alt) = alt
+                    && taken.is_none_or(|(_, _, o)| alt.objective < o)
+                {
+                    taken = Some((j, t, alt.objective));
+                }
             }
         }
-        if let Some((j, o)) = taken
+        if let Some((j, t, o)) = taken
             && o - f.objective < threshold
         {
             return Ok(runs
                 .swap_remove(j)
+                .swap_remove(t)
                 .unwrap_or_else(|st| self.resume(st, 100)));
         }
         let mut alts: Vec<Fit> = runs
             .into_iter()
-            .map(|r| r.unwrap_or_else(|st| self.resume(st, 100)))
+            .map(|starts| {
+                Self::best_of(
+                    starts
+                        .into_iter()
+                        .map(|r| r.unwrap_or_else(|st| self.resume(st, 100))),
+                )
+            })
             .collect();
         let j = Self::weakest(&alts);
         if alts[j].objective - f.objective < threshold {
@@ -1819,8 +1862,29 @@ impl<'a> Problem<'a> {
     /// The refits of `f` without each of its sources in turn.
     fn removals(&self, f: &Fit) -> Vec<Fit> {
         (0..f.params.sources())
-            .map(|j| self.fit(f.params.without(j), 100))
+            .map(|j| {
+                Self::best_of(
+                    self.removal_starts(&f.params, j)
+                        .into_iter()
+                        .map(|p| self.fit(p, 100)),
+                )
+            })
             .collect()
+    }
+
+    /// The starts of source `j`'s removal from `p`: the model without it,
+    /// then, when another source lies within [`TRANSFER_RADIUS`], the
+    /// model whose nearest source takes its intensity.
+    fn removal_starts(&self, p: &Params, j: usize) -> Vec<Params> {
+        let mut starts = vec![p.without(j)];
+        starts.extend(p.handed_over(j, TRANSFER_RADIUS));
+        starts
+    }
+
+    /// The fit of lowest objective (the first on a tie).
+    fn best_of(fits: impl Iterator<Item = Fit>) -> Fit {
+        fits.reduce(|a, b| if b.objective < a.objective { b } else { a })
+            .expect("at least one start")
     }
 
     /// The removal that costs least (the first on a tie).
@@ -2127,6 +2191,112 @@ mod tests {
         }];
         let ms = readings(&cfg, 480.0, &truth, 1.0, seed);
         (cfg, truth, ms)
+    }
+
+    #[test]
+    fn a_source_handed_over_to_its_neighbour() {
+        // One 8000 cps source fitted as one, then as two parts of it at its
+        // point (a third and two thirds): the same model. Handing either
+        // part over gives the one-source model; removing either costs
+        // nothing (here the refit without it gets there too: the recorded
+        // survey below is a case where it does not).
+        let (cfg, truth, ms) = one_strong_source(3);
+        let pr = Problem::new(&cfg, &ms);
+        let one = pr.fit(pr.start(480.0, &truth), 100);
+        let (x, y, q) = one.params.source(0);
+        let mut two = one.params.without(0);
+        for part in [q / 3.0, 2.0 * q / 3.0] {
+            two.push_source(Source {
+                x,
+                y,
+                intensity: part,
+            });
+        }
+        let two = pr.fit(two, 100);
+        assert!(
+            (two.objective - one.objective).abs() < 1e-3,
+            "{} {}",
+            two.objective,
+            one.objective
+        );
+        for j in 0..2 {
+            let handed = two.params.handed_over(j, TRANSFER_RADIUS).unwrap();
+            assert_eq!(handed.sources(), 1);
+            assert!((handed.source(0).2 - q).abs() < 1e-6 * q);
+        }
+        assert!(
+            one.params.handed_over(0, TRANSFER_RADIUS).is_none(),
+            "no neighbour"
+        );
+        assert_eq!(pr.removal_starts(&one.params, 0).len(), 1);
+        assert_eq!(pr.removal_starts(&two.params, 1).len(), 2);
+        for r in pr.removals(&two) {
+            assert!((r.objective - two.objective).abs() < 0.5);
+        }
+    }
+
+    #[test]
+    fn a_removal_beside_a_coincident_source_is_refitted_from_their_sum() {
+        // The readings of a sweep survey of a generated site (campaign run
+        // 4432) whose refinement ended with two sources at one point, S2
+        // (8.39, 6.41), 4319 cps: 1426 + 2854 cps, the robot passing over
+        // them (the counter paralysed). From the model without one part
+        // alone, the refit ends hundreds of nats worse than the model
+        // itself; with the part handed to the other it costs nothing.
+        let site = radloc_core::scenario::generate::generate(
+            4432,
+            &[
+                "planner.kind=\"sweep\"".into(),
+                "survey.stop=\"detection\"".into(),
+            ],
+        )
+        .unwrap();
+        let cfg = RefineConfig::from_scenario(&site);
+        let ms: Vec<Measurement> = include_str!("../tests/data/coincident-pair.csv")
+            .lines()
+            .skip(1)
+            .map(|l| {
+                let v: Vec<Real> = l.split(',').map(|f| f.parse().unwrap()).collect();
+                Measurement {
+                    t: v[0],
+                    x: v[1],
+                    y: v[2],
+                    heading: Some(v[3]),
+                    cps: v[4],
+                }
+            })
+            .collect();
+        assert_eq!(ms.len(), 265);
+        let pr = Problem::with_white_variance(&cfg, &ms, 95.94 * 95.94);
+        let start: Vec<Source> = [
+            (12.337, 7.990, 5809.0),
+            (8.391, 6.410, 1426.0),
+            (8.391, 6.410, 2854.0),
+            (8.968, 11.624, 4329.0),
+            (11.437, 9.679, 3880.0),
+            (0.692, 10.734, 4993.0),
+        ]
+        .iter()
+        .map(|&(x, y, intensity)| Source { x, y, intensity })
+        .collect();
+        let f = pr.fit(pr.start(711.0, &start), 100);
+        let (x1, y1, _) = f.params.source(1);
+        let (x2, y2, _) = f.params.source(2);
+        assert!(Point::new(x1, y1).dist(Point::new(x2, y2)) < 0.01);
+        let plain: Vec<Real> = [1, 2]
+            .iter()
+            .map(|&j| pr.fit(f.params.without(j), 100).objective - f.objective)
+            .collect();
+        let removals = pr.removals(&f);
+        let gains: Vec<Real> = [1, 2]
+            .iter()
+            .map(|&j| removals[j].objective - f.objective)
+            .collect();
+        assert!(plain.iter().all(|&g| g > 100.0), "plain {plain:?}");
+        assert!(
+            gains.iter().all(|&g| g.abs() < 1.0),
+            "handed over {gains:?}"
+        );
     }
 
     /// `p` with a wavy background field: every bump's weight non-zero.
