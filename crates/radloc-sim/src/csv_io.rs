@@ -26,10 +26,9 @@ pub enum CsvError {
 
 /// Reads a measurements CSV.
 pub fn read_measurements(path: &Path) -> Result<Vec<Measurement>, CsvError> {
-    Ok(read_measurement_rows(path)?
-        .into_iter()
-        .map(|(_, z)| z)
-        .collect())
+    let mut out = Vec::new();
+    each_measurement_row(path, |_, z| out.push(z))?;
+    Ok(out)
 }
 
 /// Parses measurements CSV text; `file` names it in errors.
