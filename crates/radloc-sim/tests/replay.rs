@@ -10,7 +10,7 @@ use radloc_core::rng::Stream;
 use radloc_sim::engine::Engine;
 use radloc_sim::survey::{
     IterationView, NoObserver, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, record_of,
-    replay, simulate_systematic,
+    replay, replay_owned, simulate_systematic,
 };
 
 fn site() -> Scenario {
@@ -171,6 +171,25 @@ fn a_replay_without_history_ends_as_one_with_it() {
     assert_eq!(lean.metrics(), bare);
     assert_eq!(lean.refined, full.refined);
     assert_eq!(lean.end, full.end);
+    // Handed the measurements instead of a slice (`radloc localize`): the
+    // same run, holding them.
+    let owned = replay_owned(
+        &s,
+        ms.clone(),
+        seed,
+        PlannerKind::Systematic,
+        false,
+        &mut SummaryOnly,
+    )
+    .unwrap();
+    assert_eq!(owned.measurements, ms);
+    assert_eq!(
+        serde_json::to_string(owned.records.last().unwrap()).unwrap(),
+        serde_json::to_string(lean.records.last().unwrap()).unwrap()
+    );
+    assert_eq!(owned.metrics(), lean.metrics());
+    assert_eq!(owned.refined, lean.refined);
+    assert_eq!(owned.end, lean.end);
 }
 
 #[test]
