@@ -1099,14 +1099,18 @@ impl<'a> Problem<'a> {
         let sampled: Vec<usize> = (0..n).step_by(stride).collect();
         // The sampled readings' derivatives, flattened.
         let mut offsets = Vec::with_capacity(sampled.len() + 1);
-        let mut flat: Vec<(usize, Real)> = Vec::new();
+        // (The bumps' numbers, below MAX_BASIS, and values apart: 12 bytes
+        // an entry, not 16.)
+        let mut flat_k: Vec<u32> = Vec::new();
+        let mut flat_b: Vec<Real> = Vec::new();
         let mut borders = vec![0.0; sampled.len() * nb];
         let mut bumps = Vec::new();
         offsets.push(0);
         for (r, &i) in sampled.iter().enumerate() {
             self.jacobian_row(i, ev, &mut bumps, &mut borders[r * nb..(r + 1) * nb]);
-            flat.extend_from_slice(&bumps);
-            offsets.push(flat.len());
+            flat_k.extend(bumps.iter().map(|&(k, _)| k as u32));
+            flat_b.extend(bumps.iter().map(|&(_, b)| b));
+            offsets.push(flat_b.len());
         }
         let scale = stride as Real;
         let (min, max) = self.cfg.region.bbox();
@@ -1119,8 +1123,8 @@ impl<'a> Problem<'a> {
         let ratio: Vec<Real> = (0..ny)
             .into_par_iter()
             .flat_map_iter(|jy| {
-                let (flat, offsets, borders, fac, sampled) =
-                    (&flat, &offsets, &borders, &fac, &sampled);
+                let (flat_k, flat_b, offsets, borders, fac, sampled) =
+                    (&flat_k, &flat_b, &offsets, &borders, &fac, &sampled);
                 let mut ua = vec![0.0; m];
                 let mut uc = vec![0.0; nb];
                 (0..nx).map(move |ix| {
@@ -1136,8 +1140,9 @@ impl<'a> Problem<'a> {
                         let gi = ev.dmu[i] / (d2 + d2h);
                         let wi = scale * gi / v[i];
                         s += wi * gi;
-                        for &(k, b) in &flat[offsets[r]..offsets[r + 1]] {
-                            ua[k] += wi * b;
+                        let span = offsets[r]..offsets[r + 1];
+                        for (&k, &b) in flat_k[span.clone()].iter().zip(&flat_b[span]) {
+                            ua[k as usize] += wi * b;
                         }
                         for (u, b) in uc.iter_mut().zip(&borders[r * nb..(r + 1) * nb]) {
                             *u += wi * b;
