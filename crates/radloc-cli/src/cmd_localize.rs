@@ -6,7 +6,7 @@ use crate::output::{FigureArgs, print_summary, summary_of, write_files};
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
 use radloc_sim::survey::{
-    IterationView, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, replay_owned,
+    IterationView, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, replay,
 };
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -84,7 +84,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         inner,
     };
     // The run holds the measurements from here on (no second copy).
-    let run = replay_owned(
+    let run = replay(
         &scenario,
         input.measurements,
         seed,
@@ -135,15 +135,7 @@ mod tests {
             bar: progress_bar(ms.len()),
             inner: &mut inner,
         };
-        replay_owned(
-            &s,
-            ms.to_vec(),
-            seed,
-            PlannerKind::Systematic,
-            false,
-            &mut p,
-        )
-        .unwrap();
+        replay(&s, ms, seed, PlannerKind::Systematic, false, &mut p).unwrap();
         assert_eq!((p.bar.position(), p.bar.length()), (50, Some(50)));
         assert_eq!(inner.0, 50);
     }

@@ -1830,28 +1830,26 @@ impl<'a> Problem<'a> {
     /// refitted; true when it changed.
     fn merge_coincident(&self, mut f: Fit) -> (Fit, bool) {
         let mut changed = false;
-        'again: loop {
-            let n = f.params.sources();
-            for a in 0..n {
-                for b in a + 1..n {
-                    let (xa, ya, qa) = f.params.source(a);
-                    let (xb, yb, qb) = f.params.source(b);
-                    if Point::new(xa, ya).dist(Point::new(xb, yb)) < COINCIDENT {
-                        let (x, y) = if qa >= qb { (xa, ya) } else { (xb, yb) };
-                        let mut p = f.params.without(b).without(a);
-                        p.push_source(Source {
-                            x,
-                            y,
-                            intensity: qa + qb,
-                        });
-                        f = self.prune_faint(self.fit(p, 100));
-                        changed = true;
-                        continue 'again;
-                    }
-                }
-            }
-            return (f, changed);
+        while let Some(p) = Self::coincident_merged(&f.params) {
+            f = self.prune_faint(self.fit(p, 100));
+            changed = true;
         }
+        (f, changed)
+    }
+
+    /// The first pair of sources of `p` closer than [`COINCIDENT`] made
+    /// one: the fainter handed over to the brighter ([`Params::handed_over`]).
+    fn coincident_merged(p: &Params) -> Option<Params> {
+        let n = p.sources();
+        (0..n)
+            .flat_map(|a| (a + 1..n).map(move |b| (a, b)))
+            .find_map(|(a, b)| {
+                let (xa, ya, qa) = p.source(a);
+                let (xb, yb, qb) = p.source(b);
+                (Point::new(xa, ya).dist(Point::new(xb, yb)) < COINCIDENT)
+                    .then(|| p.handed_over(if qa >= qb { b } else { a }, COINCIDENT))
+                    .flatten()
+            })
     }
 
     /// Removes sources fainter than 1 cps at 1 m, refitting after.

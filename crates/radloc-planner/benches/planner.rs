@@ -62,6 +62,18 @@ fn posterior(s: &Scenario) -> ParticleFilter {
     pf
 }
 
+/// Benchmarks one decision of `planner` in `world`, each iteration with
+/// a fresh clone of it (no state carried between iterations).
+fn bench_decision(c: &mut Criterion, name: &str, planner: &ActivePlanner, world: &World<'_>) {
+    c.bench_function(name, |b| {
+        b.iter_batched(
+            || planner.clone(),
+            |mut p| black_box(p.decide(black_box(world))),
+            BatchSize::SmallInput,
+        )
+    });
+}
+
 fn bench(c: &mut Criterion) {
     let s = Scenario::reference_site();
     let pf = posterior(&s);
@@ -102,13 +114,7 @@ fn bench(c: &mut Criterion) {
     // Each iteration decides with a fresh planner: no sub-goal kept.
     let mut decision = |name: &str, world: &World<'_>, mode: Mode| {
         assert_eq!(fresh.clone().decide(world).mode, mode);
-        c.bench_function(name, |b| {
-            b.iter_batched(
-                || fresh.clone(),
-                |mut p| black_box(p.decide(black_box(world))),
-                BatchSize::SmallInput,
-            )
-        });
+        bench_decision(c, name, &fresh, world);
     };
     decision(
         "decision, global with a new sub-goal N=1e4",
@@ -193,15 +199,11 @@ fn bench(c: &mut Criterion) {
             investigate: &[],
         };
         let cells = dmap.cells.len();
-        c.bench_function(
+        bench_decision(
+            c,
             &format!("decision, detection planner, new target, {name} ({cells} cells)"),
-            |b| {
-                b.iter_batched(
-                    || planner.clone(),
-                    |mut p| black_box(p.decide(black_box(&w))),
-                    BatchSize::SmallInput,
-                )
-            },
+            &planner,
+            &w,
         );
         // The sweep planner, the robot at the start of its lawn-mower: its
         // first decision builds the path; the later ones follow it.
@@ -221,26 +223,18 @@ fn bench(c: &mut Criterion) {
             },
             ..w
         };
-        c.bench_function(
+        bench_decision(
+            c,
             &format!("decision, sweep planner, first (builds the path), {name} ({cells} cells)"),
-            |b| {
-                b.iter_batched(
-                    || sweep.clone(),
-                    |mut p| black_box(p.decide(black_box(&ws))),
-                    BatchSize::SmallInput,
-                )
-            },
+            &sweep,
+            &ws,
         );
         assert_eq!(sweep.decide(&ws).mode, Mode::Systematic);
-        c.bench_function(
+        bench_decision(
+            c,
             &format!("decision, sweep planner, on the path, {name} ({cells} cells)"),
-            |b| {
-                b.iter_batched(
-                    || sweep.clone(),
-                    |mut p| black_box(p.decide(black_box(&ws))),
-                    BatchSize::SmallInput,
-                )
-            },
+            &sweep,
+            &ws,
         );
         // Every DETOUR_EVERY-th decision on the path looks for a detour
         // (the value of every cell within planner.sweep_detour).
@@ -248,15 +242,11 @@ fn bench(c: &mut Criterion) {
         for _ in 2..radloc_planner::active::DETOUR_EVERY {
             searching.decide(&ws);
         }
-        c.bench_function(
+        bench_decision(
+            c,
             &format!("decision, sweep planner, detour search, {name} ({cells} cells)"),
-            |b| {
-                b.iter_batched(
-                    || searching.clone(),
-                    |mut p| black_box(p.decide(black_box(&ws))),
-                    BatchSize::SmallInput,
-                )
-            },
+            &searching,
+            &ws,
         );
         let mut paper = ActivePlanner::new();
         paper.prepare(&dmap);
@@ -271,15 +261,11 @@ fn bench(c: &mut Criterion) {
             ..w
         };
         assert_eq!(paper.clone().decide(&wp).mode, Mode::Global);
-        c.bench_function(
+        bench_decision(
+            c,
             &format!("decision, paper planner, new sub-goal, {name} ({cells} cells)"),
-            |b| {
-                b.iter_batched(
-                    || paper.clone(),
-                    |mut p| black_box(p.decide(black_box(&wp))),
-                    BatchSize::SmallInput,
-                )
-            },
+            &paper,
+            &wp,
         );
     }
 

@@ -8,7 +8,7 @@
 
 use crate::metrics::RunMetrics;
 use crate::survey::{
-    ActiveOptions, NoObserver, PlannerKind, RunSeed, SurveyRun, replay_owned, reversed, run_active,
+    ActiveOptions, NoObserver, PlannerKind, RunSeed, SurveyRun, replay, reversed, run_active,
     simulate_systematic,
 };
 use radloc_core::math::Real;
@@ -300,7 +300,7 @@ pub fn run_job(
             } else {
                 base
             };
-            replay_owned(scenario, ms, seed, kind, ns, &mut NoObserver)?
+            replay(scenario, ms, seed, kind, ns, &mut NoObserver)?
         }
     };
     Ok(RunRecord::of(job, &run))

@@ -922,55 +922,19 @@ fn replay_apart(
 }
 
 /// Feeds recorded (or pre-simulated) measurements to the filter: the
-/// offline localization, and the systematic survey. The run keeps a copy
-/// of the measurements ([`SurveyRun::measurements`]); [`replay_owned`]
-/// moves them there instead.
-pub fn replay(
+/// offline localization, and the systematic survey. The run keeps the
+/// measurements ([`SurveyRun::measurements`]): given a slice it copies
+/// them at the end, given a `Vec` it takes it (a long recording is then
+/// held once).
+pub fn replay<'a>(
     scenario: &Scenario,
-    measurements: &[Measurement],
+    measurements: impl Into<Cow<'a, [Measurement]>>,
     seed: RunSeed,
     kind: PlannerKind,
     no_sources: bool,
     observer: &mut dyn SurveyObserver,
 ) -> Result<SurveyRun, FilterError> {
-    replay_cow(
-        scenario,
-        Cow::Borrowed(measurements),
-        seed,
-        kind,
-        no_sources,
-        observer,
-    )
-}
-
-/// [`replay`] of measurements the run then owns: no copy of them is made
-/// (a long recording is held once).
-pub fn replay_owned(
-    scenario: &Scenario,
-    measurements: Vec<Measurement>,
-    seed: RunSeed,
-    kind: PlannerKind,
-    no_sources: bool,
-    observer: &mut dyn SurveyObserver,
-) -> Result<SurveyRun, FilterError> {
-    replay_cow(
-        scenario,
-        Cow::Owned(measurements),
-        seed,
-        kind,
-        no_sources,
-        observer,
-    )
-}
-
-fn replay_cow(
-    scenario: &Scenario,
-    data: Cow<'_, [Measurement]>,
-    seed: RunSeed,
-    kind: PlannerKind,
-    no_sources: bool,
-    observer: &mut dyn SurveyObserver,
-) -> Result<SurveyRun, FilterError> {
+    let data: Cow<'a, [Measurement]> = measurements.into();
     let measurements: &[Measurement] = &data;
     let t0 = Instant::now();
     let mut engine = Engine::new(scenario, seed.rng(Stream::Filter), None);
@@ -1105,5 +1069,5 @@ pub fn run_systematic(
     } else {
         PlannerKind::Systematic
     };
-    replay_owned(scenario, ms, filter_seed, kind, no_sources, observer)
+    replay(scenario, ms, filter_seed, kind, no_sources, observer)
 }

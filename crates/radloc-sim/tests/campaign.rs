@@ -241,8 +241,23 @@ fn check_run(s: &Scenario, run: u64) -> Result<RunCheck, String> {
     })
 }
 
-/// Runs `runs` surveys, run `i` on the generated site of seed `i`.
-fn one_run(run: u64, particles: usize) -> RunCheck {
+/// The generated sites' `--set` overrides: the particle count, then
+/// those of `RADLOC_CAMPAIGN_SETS` (`;`-separated).
+fn site_sets(particles: usize) -> Vec<String> {
+    let mut sets = vec![format!("filter.particles={particles}")];
+    if let Ok(extra) = std::env::var("RADLOC_CAMPAIGN_SETS") {
+        sets.extend(
+            extra
+                .split(';')
+                .filter(|e| !e.trim().is_empty())
+                .map(String::from),
+        );
+    }
+    sets
+}
+
+/// One survey, on the generated site of seed `run` with overrides `sets`.
+fn one_run(run: u64, sets: &[String]) -> RunCheck {
     let failed = |end| RunCheck {
         run,
         end,
@@ -252,16 +267,7 @@ fn one_run(run: u64, particles: usize) -> RunCheck {
         non_finite: Vec::new(),
     };
     let caught = catch_unwind(AssertUnwindSafe(|| {
-        let mut sets = vec![format!("filter.particles={particles}")];
-        if let Ok(extra) = std::env::var("RADLOC_CAMPAIGN_SETS") {
-            sets.extend(
-                extra
-                    .split(';')
-                    .filter(|e| !e.trim().is_empty())
-                    .map(String::from),
-            );
-        }
-        let s = generate(run, &sets).map_err(|e| format!("generated site invalid: {e}"))?;
+        let s = generate(run, sets).map_err(|e| format!("generated site invalid: {e}"))?;
         check_run(&s, run)
     }));
     match caught {
@@ -292,15 +298,14 @@ struct Tally {
     iterations: usize,
 }
 
+/// Runs `runs` surveys, run `i` on the generated site of seed `i`.
 fn campaign(runs: &[u64], particles: usize) -> Tally {
     let t0 = Instant::now();
     // Quiet panics: each is counted and reported below.
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
-    let checks: Vec<RunCheck> = runs
-        .par_iter()
-        .map(|&run| one_run(run, particles))
-        .collect();
+    let sets = site_sets(particles);
+    let checks: Vec<RunCheck> = runs.par_iter().map(|&run| one_run(run, &sets)).collect();
     std::panic::set_hook(hook);
     let mut t = Tally {
         runs: checks.len(),

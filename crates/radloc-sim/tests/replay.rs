@@ -10,7 +10,7 @@ use radloc_core::rng::Stream;
 use radloc_sim::engine::Engine;
 use radloc_sim::survey::{
     IterationView, NoObserver, PlannerKind, RunSeed, SummaryOnly, SurveyObserver, record_of,
-    replay, replay_owned, simulate_systematic,
+    replay, simulate_systematic,
 };
 
 fn site() -> Scenario {
@@ -171,9 +171,9 @@ fn a_replay_without_history_ends_as_one_with_it() {
     assert_eq!(lean.metrics(), bare);
     assert_eq!(lean.refined, full.refined);
     assert_eq!(lean.end, full.end);
-    // Handed the measurements instead of a slice (`radloc localize`): the
+    // Handed the measurements' Vec instead of a slice (`radloc localize`): the
     // same run, holding them.
-    let owned = replay_owned(
+    let owned = replay(
         &s,
         ms.clone(),
         seed,
