@@ -599,10 +599,11 @@ impl Planner for ActivePlanner {
                 let robot = pose.position();
                 if self.sweep.is_none() {
                     let p = &map.planner;
-                    let sweep = Sweep::new(
+                    let sweep = Sweep::looped(
                         &map.region,
                         p.sweep_spacing,
                         p.sweep_angle.to_radians(),
+                        p.sweep_loop,
                         robot,
                     );
                     if let (true, Some(det)) = (p.sweep_detour > 0.0, world.detection) {

@@ -14,6 +14,11 @@
 //!   lines at `planner.sweep_angle` to the x axis (the region is rotated,
 //!   the path built and rotated back); it is driven from whichever end is
 //!   nearer to the robot.
+//! * **The lap** (`planner.sweep_loop` > 0, [`looped_path`]): first one
+//!   lap of the ring at that clearance from the boundary and the
+//!   obstacles, then the lawn-mower over the region inside the ring. The
+//!   lap covers the boundary strips and corners a lawn-mower leaves, so
+//!   the lines can lie further apart.
 //! * **Following it.** The progress s (arc length) is the nearest point of
 //!   the path to the robot within [`WINDOW`] m ahead of the current s
 //!   (never backwards); the steering point is the path's point [`LEAD`] m
@@ -30,6 +35,7 @@
 use crate::systematic::systematic_path;
 use radloc_core::Region;
 use radloc_core::math::{Point, Real};
+use radloc_core::offset::clearance_polygons;
 use radloc_filter::DetectionMap;
 
 /// How far ahead of the current progress (m of path) the robot's nearest
@@ -87,6 +93,76 @@ pub fn sweep_path(region: &Region, spacing: Real, angle: Real) -> Vec<Point> {
     path_at(region, spacing, angle).unwrap_or_else(|| systematic_path(region, spacing))
 }
 
+/// The looped sweep of `region` (`planner.sweep_loop` = `clearance` > 0):
+/// the ring of the points `clearance` (m) from the outer boundary and the
+/// obstacles (one lap, counter-clockwise), then the lawn-mower at
+/// `spacing` (lines at `angle` rad to x) over the region inside that ring.
+/// The lap starts and ends at the point of the ring, and the lawn-mower at
+/// the end, that make the way from `robot` to the lap plus the join to
+/// the lines the shortest. The ring
+/// passes the boundary strips and the corners a lawn-mower leaves, so its
+/// lines can lie further apart. None when the ring is not a single part
+/// (a narrow passage splits it), the inner lawn-mower is empty, or the
+/// join is not free: then the plain lawn-mower is driven.
+pub fn looped_path(
+    region: &Region,
+    spacing: Real,
+    angle: Real,
+    clearance: Real,
+    robot: Point,
+) -> Option<Vec<Point>> {
+    let parts = clearance_polygons(region, clearance);
+    let [part] = parts.as_slice() else {
+        return None;
+    };
+    let ring = &part.exterior;
+    let outer = Region::new(ring, &[]).ok()?;
+    let inside: Vec<Vec<Point>> = region
+        .obstacles()
+        .iter()
+        .filter(|o| o.iter().all(|&q| outer.in_boundary(q)))
+        .cloned()
+        .collect();
+    let inner = Region::new(ring, &inside).ok()?;
+    let mut lines = path_at(&inner, spacing, angle)?;
+    let (&a, &b) = (lines.first()?, lines.last()?);
+    // The lap's start and end P (a point of the ring, every LAP_STEP m)
+    // and the lines' first point E (either end) with the least
+    // robot → P plus P → E, the join free.
+    let n = ring.len();
+    let mut best: Option<(Real, usize, Real, bool)> = None;
+    for k in 0..n {
+        let (u, v) = (ring[k], ring[(k + 1) % n]);
+        let steps = (u.dist(v) / LAP_STEP).ceil().max(1.0) as usize;
+        for i in 0..steps {
+            let t = i as Real / steps as Real;
+            let at = u + (v - u) * t;
+            for (reverse, e) in [(false, a), (true, b)] {
+                let cost = robot.dist(at) + at.dist(e);
+                if best.is_none_or(|(c, ..)| cost < c) && region.segment_is_free(at, e) {
+                    best = Some((cost, k, t, reverse));
+                }
+            }
+        }
+    }
+    let (_, k, t, reverse) = best?;
+    let at = ring[k] + (ring[(k + 1) % n] - ring[k]) * t;
+    let mut path = vec![at];
+    path.extend((1..=n).map(|i| ring[(k + i) % n]));
+    if t > 0.0 {
+        path.push(at);
+    }
+    if reverse {
+        lines.reverse();
+    }
+    path.extend(lines);
+    region.path_is_free(&path).then_some(path)
+}
+
+/// The spacing (m) of the points of the lap's ring that
+/// [`looped_path`] tries as its start.
+const LAP_STEP: Real = 0.5;
+
 /// A lawn-mower path being followed.
 #[derive(Debug, Clone)]
 pub struct Sweep {
@@ -106,6 +182,23 @@ impl Sweep {
     /// (rad) to x, oriented to start at the end nearer to `robot`. An
     /// empty path makes a finished sweep.
     pub fn new(region: &Region, spacing: Real, angle: Real, robot: Point) -> Self {
+        Self::looped(region, spacing, angle, 0.0, robot)
+    }
+
+    /// [`Sweep::new`] with a lap of the boundary at `clearance` (m) first
+    /// ([`looped_path`]; 0: none, the plain lawn-mower).
+    pub fn looped(
+        region: &Region,
+        spacing: Real,
+        angle: Real,
+        clearance: Real,
+        robot: Point,
+    ) -> Self {
+        if clearance > 0.0
+            && let Some(path) = looped_path(region, spacing, angle, clearance, robot)
+        {
+            return Self::along(path);
+        }
         let mut path = sweep_path(region, spacing, angle);
         if let (Some(a), Some(b)) = (path.first(), path.last())
             && robot.dist2(*b) < robot.dist2(*a)
@@ -375,6 +468,91 @@ mod tests {
         assert_eq!(at(9.25, 1.25), 8.0);
         // 2.25 m off the line: never passed.
         assert_eq!(at(5.25, 3.25), Real::NEG_INFINITY);
+    }
+
+    #[test]
+    fn a_looped_sweep_laps_the_boundary_then_sweeps_inside() {
+        let r = rectangle_10_by_6();
+        let robot = Point::new(9.5, 0.5);
+        let p = looped_path(&r, 2.0, 0.0, 1.0, robot).expect("one ring");
+        assert!(r.path_is_free(&p));
+        // The lap: the 8 m × 4 m ring 1 m inside, counter-clockwise from a
+        // point P of its lower edge back to P (24 m).
+        let corners =
+            [(9.0, 1.0), (9.0, 5.0), (1.0, 5.0), (1.0, 1.0)].map(|(x, y)| Point::new(x, y));
+        let start = p[0];
+        assert!(
+            (start.y - 1.0).abs() < 1e-9 && (1.0..=9.0).contains(&start.x),
+            "{p:?}"
+        );
+        for (q, c) in p[1..5].iter().zip(&corners) {
+            assert!(q.dist(*c) < 1e-9, "{p:?}");
+        }
+        assert!(p[5].dist(start) < 1e-9, "{p:?}");
+        // Then the lawn-mower of the ring's inside at 2 m: lines along x at
+        // y = 2 and 4 (1 m inside the ring), from x = 2 to 8, both ends at
+        // x = 2, so it starts at (2, 2).
+        let lines = &p[6..];
+        assert!(lines[0].dist(Point::new(2.0, 2.0)) < 1e-9, "{lines:?}");
+        assert!(
+            lines
+                .iter()
+                .all(|q| (2.0 - 1e-9..=8.0 + 1e-9).contains(&q.x))
+        );
+        let at_y = |y: Real| lines.iter().filter(|q| (q.y - y).abs() < 1e-9).count();
+        assert_eq!((at_y(2.0), at_y(4.0), lines.len()), (2, 2, 4), "{lines:?}");
+        // P makes robot → P → (2, 2) the shortest, up to the 0.5 m
+        // sampling of the ring: below the best corner's (via (9, 1):
+        // 0.71 + 7.07 m) and within 0.05 m of the best point of the lower
+        // edge (by a 1 mm search).
+        let cost = |q: Point| robot.dist(q) + q.dist(lines[0]);
+        let exact = (0..=8000)
+            .map(|i| cost(Point::new(1.0 + i as Real * 1e-3, 1.0)))
+            .fold(Real::INFINITY, Real::min);
+        assert!(cost(start) < cost(corners[0]) - 0.1, "{start:?}");
+        assert!(
+            cost(start) - exact < 0.05,
+            "{} against {exact}",
+            cost(start)
+        );
+        let s = Sweep::looped(&r, 2.0, 0.0, 1.0, robot);
+        assert!((s.length() - (24.0 + start.dist(lines[0]) + 6.0 + 2.0 + 6.0)).abs() < 1e-9);
+        // No lap: the plain lawn-mower.
+        let plain = Sweep::looped(&r, 2.0, 0.0, 0.0, robot);
+        assert_eq!(plain.length(), Sweep::new(&r, 2.0, 0.0, robot).length());
+        assert_eq!(
+            plain.point_at(0.0),
+            Sweep::new(&r, 2.0, 0.0, robot).point_at(0.0)
+        );
+    }
+
+    #[test]
+    fn a_ring_split_by_a_narrow_passage_falls_back_to_the_plain_sweep() {
+        // Two 6 m × 6 m rooms joined by a 1 m wide passage: 1 m inside it,
+        // the ring falls apart into two.
+        let ring: Vec<Point> = [
+            (0.0, 0.0),
+            (6.0, 0.0),
+            (6.0, 2.5),
+            (8.0, 2.5),
+            (8.0, 0.0),
+            (14.0, 0.0),
+            (14.0, 6.0),
+            (8.0, 6.0),
+            (8.0, 3.5),
+            (6.0, 3.5),
+            (6.0, 6.0),
+            (0.0, 6.0),
+        ]
+        .iter()
+        .map(|&(x, y)| Point::new(x, y))
+        .collect();
+        let r = Region::new(&ring, &[]).unwrap();
+        let robot = Point::new(0.5, 0.5);
+        assert_eq!(clearance_polygons(&r, 1.0).len(), 2);
+        assert_eq!(looped_path(&r, 2.0, 0.0, 1.0, robot), None);
+        let s = Sweep::looped(&r, 2.0, 0.0, 1.0, robot);
+        assert_eq!(s.length(), Sweep::new(&r, 2.0, 0.0, robot).length());
     }
 
     #[test]

@@ -252,6 +252,10 @@ pub const KEYS: &[TableDoc] = &[
                 "sweep_detour",
                 "Path cost (m) within which the sweep planner turns aside to a cell that the rest of its lawn-mower leaves above the detection target (a detour now, not a return trip after the sweep); 0: never.",
             ),
+            (
+                "sweep_loop",
+                "Clearance (m) of a lap of the boundary the sweep drives before its lines, which then cover the region inside the lap; 0: no lap.",
+            ),
         ],
     },
 ];

@@ -348,6 +348,9 @@ pub struct PlannerParams {
     /// Path cost (m) within which the sweep planner turns aside to a cell
     /// the rest of its lawn-mower leaves above the target (0: never).
     pub sweep_detour: Real,
+    /// Clearance (m) of the sweep's lap of the boundary before its lines
+    /// (0: no lap).
+    pub sweep_loop: Real,
 }
 
 /// A validated scenario.
@@ -1213,6 +1216,7 @@ impl Scenario {
             sweep_spacing: positive("planner.sweep_spacing", p.sweep_spacing)?,
             sweep_angle: finite("planner.sweep_angle", p.sweep_angle)?,
             sweep_detour: non_negative("planner.sweep_detour", p.sweep_detour)?,
+            sweep_loop: non_negative("planner.sweep_loop", p.sweep_loop)?,
         };
 
         check_sizes(&region, &detector, &robot, &survey, &planner)

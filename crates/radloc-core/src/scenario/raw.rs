@@ -323,6 +323,9 @@ pub struct RawPlanner {
     /// Path cost (m) within which the sweep planner turns aside to a
     /// cell the rest of its lawn-mower leaves above the target; 0: never.
     pub sweep_detour: f64,
+    /// Clearance (m) of a lap of the boundary the sweep drives before its
+    /// lines (then over the region inside the lap); 0: no lap.
+    pub sweep_loop: f64,
 }
 
 impl Default for RawPlanner {
@@ -345,6 +348,7 @@ impl Default for RawPlanner {
             sweep_spacing: 2.0,
             sweep_angle: 90.0,
             sweep_detour: 6.0,
+            sweep_loop: 0.0,
         }
     }
 }
