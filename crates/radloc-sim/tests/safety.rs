@@ -196,3 +196,38 @@ planner_200! {
     sweep_planner_200_large_field: "large-field.toml",
     sweep_planner_200_huge_field: "huge-field.toml",
 }
+
+/// The sweep planner with its lap of the boundary first
+/// (`planner.sweep_loop`, at the spacing measured best with it).
+const LOOPED: [&str; 4] = [
+    "planner.kind=\"sweep\"",
+    "survey.stop=\"detection\"",
+    "planner.sweep_loop=1.0",
+    "planner.sweep_spacing=2.75",
+];
+
+#[test]
+fn looped_sweep_reference_site() {
+    check_scenario_with(None, 60, &LOOPED);
+}
+
+#[test]
+fn looped_sweep_many_obstacles() {
+    check_scenario_with(Some("many-obstacles.toml"), 10, &LOOPED);
+}
+
+#[test]
+#[ignore = "a minute on 2 cores"]
+fn looped_sweep_reference_site_200_runs() {
+    check_scenario_with(None, 200, &LOOPED);
+}
+
+planner_200! {
+    LOOPED;
+    looped_sweep_200_corridor: "corridor.toml",
+    looped_sweep_200_many_obstacles: "many-obstacles.toml",
+    looped_sweep_200_yard: "yard.toml",
+    looped_sweep_200_medium_field: "medium-field.toml",
+    looped_sweep_200_large_field: "large-field.toml",
+    looped_sweep_200_huge_field: "huge-field.toml",
+}
