@@ -115,7 +115,11 @@ const WARM_RADIUS: Real = 0.5;
 #[derive(Debug, Clone)]
 pub struct Confirmer {
     cfg: ConfirmConfig,
-    /// The readings' positions and rates, in the order taken.
+    /// The readings indexed so far.
+    n: usize,
+    /// Their positions and rates, in the order taken, when the confirmer
+    /// keeps them ([`Confirmer::push`]; empty when the caller keeps the
+    /// record: [`Confirmer::push_from`]).
     xs: Vec<Real>,
     ys: Vec<Real>,
     rates: Vec<Real>,
@@ -146,6 +150,7 @@ impl Confirmer {
     pub fn new(cfg: ConfirmConfig) -> Self {
         Self {
             cfg,
+            n: 0,
             xs: Vec::new(),
             ys: Vec::new(),
             rates: Vec::new(),
@@ -168,14 +173,47 @@ impl Confirmer {
         self.white_var
     }
 
-    /// Adds a reading. A non-finite position or rate is kept out of the
-    /// checks. The white noise is re-estimated from the whole series at 8,
-    /// 16, 32, ... readings and every 256 readings beyond 256.
+    /// Adds a reading, kept by the confirmer. A non-finite position or
+    /// rate is kept out of the checks. The white noise is re-estimated
+    /// from the whole series at 8, 16, 32, ... readings and every 256
+    /// readings beyond 256. Not to be mixed with [`Confirmer::push_from`].
     pub fn push(&mut self, z: &Measurement) {
-        let k = self.rates.len();
+        debug_assert_eq!(self.rates.len(), self.n, "push after push_from");
         self.xs.push(z.x);
         self.ys.push(z.y);
         self.rates.push(z.cps);
+        self.index(z);
+        let n = self.n;
+        if n >= 8 && (n.is_power_of_two() || n % 256 == 0) {
+            let w =
+                white_noise_variance_of(&self.rates, self.cfg.dead_time, self.cfg.sample_period);
+            self.white_var = if w.is_finite() { w } else { 0.0 };
+        }
+    }
+
+    /// Adds the last reading of `record`, which the caller keeps (and
+    /// hands to [`Confirmer::confirm_from`]): the confirmer then holds
+    /// only its index of them, not a copy. `record` holds the readings
+    /// added so far and this one. The same checks as with
+    /// [`Confirmer::push`], bit for bit.
+    pub fn push_from(&mut self, record: &[Measurement]) {
+        assert_eq!(record.len(), self.n + 1, "one reading more than indexed");
+        debug_assert!(self.rates.is_empty(), "push_from after push");
+        self.index(&record[self.n]);
+        let n = self.n;
+        if n >= 8 && (n.is_power_of_two() || n % 256 == 0) {
+            let w = crate::refine::white_noise_variance(
+                record,
+                self.cfg.dead_time,
+                self.cfg.sample_period,
+            );
+            self.white_var = if w.is_finite() { w } else { 0.0 };
+        }
+    }
+
+    /// Indexes reading number `self.n`, `z`, by its square.
+    fn index(&mut self, z: &Measurement) {
+        let k = self.n;
         if z.x.is_finite() && z.y.is_finite() && z.cps.is_finite() {
             let fresh = self.lists.len();
             let l = *self.grid.entry(cell_of(z.position())).or_insert(fresh);
@@ -184,12 +222,7 @@ impl Confirmer {
             }
             self.lists[l].push(k as u32);
         }
-        let n = k + 1;
-        if n >= 8 && (n.is_power_of_two() || n % 256 == 0) {
-            let w =
-                white_noise_variance_of(&self.rates, self.cfg.dead_time, self.cfg.sample_period);
-            self.white_var = if w.is_finite() { w } else { 0.0 };
-        }
+        self.n = k + 1;
     }
 
     /// Reading `i`'s counting variance over Δt² (cps²), at its own rate
@@ -203,7 +236,7 @@ impl Confirmer {
     /// of them, in the order taken, into `self.near`: the squares within
     /// reach read whole when they hold few readings, else merged latest
     /// first.
-    fn gather(&mut self, p: Point) {
+    fn gather(&mut self, p: Point, src: Src<'_>) {
         let Self {
             lists,
             grid,
@@ -231,8 +264,8 @@ impl Confirmer {
             }
         }
         let within = |i: u32| {
-            let i = i as usize;
-            (xs[i] - p.x).powi(2) + (ys[i] - p.y).powi(2) <= r2
+            let (x, y, _) = src.at(xs, ys, &[], i as usize);
+            (x - p.x).powi(2) + (y - p.y).powi(2) <= r2
         };
         let total: usize = cells.iter().map(|c| c.len()).sum();
         if total <= 4 * MAX_READINGS {
@@ -268,7 +301,7 @@ impl Confirmer {
     /// the hypothesis, or None when too few readings lie near it or the
     /// fit fails.
     pub fn check(&mut self, est: &Estimate, j: usize) -> Option<LocalCheck> {
-        self.check_from(est, j, None)
+        self.check_from(est, j, None, Src::Own)
     }
 
     /// [`Confirmer::check`] started at `warm` (x, y, ln I, b) when given.
@@ -277,13 +310,14 @@ impl Confirmer {
         est: &Estimate,
         j: usize,
         warm: Option<Vector4<Real>>,
+        src: Src<'_>,
     ) -> Option<LocalCheck> {
         let h = est.sources.get(j)?;
         let at = Point::new(h.x, h.y);
         if !(at.x.is_finite() && at.y.is_finite()) {
             return None;
         }
-        self.gather(at);
+        self.gather(at, src);
         if self.near.len() < MIN_READINGS {
             return None;
         }
@@ -293,15 +327,12 @@ impl Confirmer {
         let c = &mut self.cols;
         c.clear();
         for &i in &self.near {
-            let i = i as usize;
-            let (x, y) = (self.xs[i], self.ys[i]);
+            let (x, y, nu) = src.at(&self.xs, &self.ys, &self.rates, i as usize);
             c.px.push(x);
             c.py.push(y);
-            c.nu.push(self.rates[i]);
+            c.nu.push(nu);
             // reading_variance(ν, τ, Δt, σ_w²), its counting part kept.
-            c.wt.push(
-                1.0 / (counting_variance(&self.cfg, self.rates[i]) + self.white_var).max(1e-6),
-            );
+            c.wt.push(1.0 / (counting_variance(&self.cfg, nu) + self.white_var).max(1e-6));
             let mut l = 0.0;
             for (k, s) in est.sources.iter().enumerate() {
                 if k != j && s.intensity.is_finite() {
@@ -353,6 +384,17 @@ impl Confirmer {
     /// first fitted from that fit (a step or two when little changed), and
     /// from itself when that fit does not confirm it.
     pub fn confirm(&mut self, est: &mut Estimate) -> usize {
+        self.confirm_in(est, Src::Own)
+    }
+
+    /// [`Confirmer::confirm`] against the record the readings were added
+    /// from ([`Confirmer::push_from`]); `record` holds at least them.
+    pub fn confirm_from(&mut self, record: &[Measurement], est: &mut Estimate) -> usize {
+        assert!(record.len() >= self.n, "the record of the readings added");
+        self.confirm_in(est, Src::Record(record))
+    }
+
+    fn confirm_in(&mut self, est: &mut Estimate, src: Src<'_>) -> usize {
         self.current.clear();
         let mut kept = 0;
         for j in 0..est.sources.len() {
@@ -370,10 +412,10 @@ impl Confirmer {
             let cfg = self.cfg;
             let confirms =
                 |c: &Option<LocalCheck>| c.is_some_and(|c| c.confirms(at, h.intensity, &cfg));
-            let mut check = warm.and_then(|w| self.check_from(est, j, Some(w)));
+            let mut check = warm.and_then(|w| self.check_from(est, j, Some(w), src));
             let mut ok = confirms(&check);
             if !ok {
-                check = self.check(est, j);
+                check = self.check_from(est, j, None, src);
                 ok = confirms(&check);
             }
             if let Some(c) = check {
@@ -394,6 +436,26 @@ impl Confirmer {
         }
         std::mem::swap(&mut self.previous, &mut self.current);
         kept
+    }
+}
+
+/// Where a check reads the readings: the confirmer's own columns, or the
+/// caller's record.
+#[derive(Debug, Clone, Copy)]
+enum Src<'a> {
+    Own,
+    Record(&'a [Measurement]),
+}
+
+impl Src<'_> {
+    /// Reading `i`'s (x, y, cps), from the confirmer's columns `xs`, `ys`,
+    /// `rates` or the record.
+    #[inline]
+    fn at(self, xs: &[Real], ys: &[Real], rates: &[Real], i: usize) -> (Real, Real, Real) {
+        match self {
+            Src::Own => (xs[i], ys[i], rates.get(i).copied().unwrap_or(Real::NAN)),
+            Src::Record(r) => (r[i].x, r[i].y, r[i].cps),
+        }
     }
 }
 
@@ -786,7 +848,7 @@ mod tests {
             );
             let mut c = confirmer(&ms);
             for at in [Point::new(5.0, 5.0), Point::new(0.3, 9.1)] {
-                c.gather(at);
+                c.gather(at, Src::Own);
                 let within: Vec<u32> = (0..ms.len() as u32)
                     .filter(|&i| {
                         ms[i as usize].cps.is_finite()
@@ -801,5 +863,48 @@ mod tests {
             let mut e = hypothesis(5.2, 5.1, 5000.0);
             assert_eq!(c.confirm(&mut e), 1);
         }
+    }
+    #[test]
+    fn a_confirmer_of_the_callers_record_checks_as_one_keeping_a_copy() {
+        // Noisy readings of a source of 5000 cps at 1 m at (5, 5), three
+        // times over, one without a rate: every 50 readings both
+        // confirmers check the same hypotheses, with the same white
+        // noise, the same readings and the same results, bit for bit.
+        let mut ms = Vec::new();
+        for k in 0..3 {
+            for (i, z) in readings(5000.0).into_iter().enumerate() {
+                let wobble = (((i * 7 + k * 13) % 11) as Real - 5.0) * 6.0;
+                ms.push(Measurement {
+                    t: ms.len() as Real,
+                    cps: z.cps + wobble,
+                    ..z
+                });
+            }
+        }
+        ms[40].cps = Real::NAN;
+        let (mut own, mut record) = (Confirmer::new(cfg()), Confirmer::new(cfg()));
+        let mut checked = 0;
+        for k in 0..ms.len() {
+            own.push(&ms[k]);
+            record.push_from(&ms[..=k]);
+            assert_eq!(
+                own.white_variance().to_bits(),
+                record.white_variance().to_bits()
+            );
+            if k % 50 == 49 {
+                for (x, y) in [(5.2, 5.1), (2.0, 8.0), (5.0, 5.0)] {
+                    let (mut a, mut b) = (hypothesis(x, y, 5000.0), hypothesis(x, y, 5000.0));
+                    let kept = own.confirm(&mut a);
+                    assert_eq!(kept, record.confirm_from(&ms, &mut b));
+                    assert_eq!(format!("{a:?}"), format!("{b:?}"));
+                    assert_eq!(own.near, record.near);
+                    checked += kept;
+                }
+            }
+        }
+        assert!(own.white_variance() > 0.0);
+        // The hypotheses at the source were confirmed, the far one not.
+        assert!(checked >= 6, "{checked}");
+        assert!(record.xs.is_empty() && record.rates.is_empty());
     }
 }

@@ -231,19 +231,24 @@ pub fn reading_variance(rate: Real, tau: Real, dt: Real, white_var: Real) -> Rea
 /// deviation: sources and background hills change slowly along the path),
 /// halved, less the counting variance of the median reading; never below 0.
 pub fn white_noise_variance(ms: &[Measurement], tau: Real, dt: Real) -> Real {
-    let cps: Vec<Real> = ms.iter().map(|m| m.cps).collect();
-    white_noise_variance_of(&cps, tau, dt)
+    white_noise_variance_by(ms.len(), |i| ms[i].cps, tau, dt)
 }
 
 /// [`white_noise_variance`] of the readings' rates `cps` (cps), in order.
 pub fn white_noise_variance_of(cps: &[Real], tau: Real, dt: Real) -> Real {
-    if cps.len() < 8 {
+    white_noise_variance_by(cps.len(), |i| cps[i], tau, dt)
+}
+
+/// [`white_noise_variance`] of the `n` rates `cps(0..n)`, in order (one
+/// buffer of n values, whatever holds the readings).
+fn white_noise_variance_by(n: usize, cps: impl Fn(usize) -> Real, tau: Real, dt: Real) -> Real {
+    if n < 8 {
         return 0.0;
     }
     // One buffer for the three medians (each is of a multiset, whatever
     // order the one before left).
-    let mut buf: Vec<Real> = Vec::with_capacity(cps.len());
-    buf.extend(cps.windows(2).map(|w| w[1] - w[0]));
+    let mut buf: Vec<Real> = Vec::with_capacity(n);
+    buf.extend((1..n).map(|i| cps(i) - cps(i - 1)));
     let med_d = median(&mut buf);
     for x in &mut buf {
         *x = (*x - med_d).abs();
@@ -251,7 +256,7 @@ pub fn white_noise_variance_of(cps: &[Real], tau: Real, dt: Real) -> Real {
     let mad = median(&mut buf) * 1.482_602_218_505_602;
     let noise = 0.5 * mad * mad;
     buf.clear();
-    buf.extend_from_slice(cps);
+    buf.extend((0..n).map(&cps));
     let med_z = median(&mut buf);
     let counting = reading_variance(med_z, tau, dt, 0.0);
     (noise - counting).max(0.0)

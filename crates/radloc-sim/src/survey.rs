@@ -813,9 +813,11 @@ fn replay_apart(
                 let mut c = Confirmer::new(cfg);
                 let checker = move || {
                     for (k, (mut e, w)) in rx.into_iter().enumerate() {
-                        // The engine's step confirms its estimate the same way.
-                        c.push(&measurements[k]);
-                        c.confirm(&mut e);
+                        // The engine's step confirms its estimate the same
+                        // way; the record is here, so the confirmer keeps
+                        // only its index of it.
+                        c.push_from(&measurements[..=k]);
+                        c.confirm_from(measurements, &mut e);
                         if out.send((e, w)).is_err() {
                             break;
                         }
@@ -842,8 +844,8 @@ fn replay_apart(
                     (None, c) => {
                         // The engine's step confirms its estimate the same way.
                         if let Some(c) = c {
-                            c.push(&measurements[k]);
-                            c.confirm(&mut e);
+                            c.push_from(&measurements[..=k]);
+                            c.confirm_from(measurements, &mut e);
                         }
                         est_tx.send((e, w)).is_ok()
                     }
