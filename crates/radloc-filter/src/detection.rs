@@ -276,6 +276,29 @@ pub struct DetectionSummary {
     pub measurements: usize,
 }
 
+/// The readings a map is made of, however they are kept: reading `i`'s
+/// position and true rate (cps).
+pub trait MapReadings: Sync {
+    fn len(&self) -> usize;
+    fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+    fn reading(&self, i: usize) -> (Point, Real);
+}
+
+/// Readings kept as columns of positions and rates (the shorter one
+/// counts).
+struct Columns<'a>(&'a [Point], &'a [Real]);
+
+impl MapReadings for Columns<'_> {
+    fn len(&self) -> usize {
+        self.0.len().min(self.1.len())
+    }
+    fn reading(&self, i: usize) -> (Point, Real) {
+        (self.0[i], self.1[i])
+    }
+}
+
 /// The detection-limit map (see the module docs).
 #[derive(Debug, Clone)]
 pub struct DetectionMap {
@@ -545,12 +568,19 @@ impl DetectionMap {
     /// fraction of the cost (one 6 × 6 Cholesky per point instead of one
     /// per point and reading).
     pub fn add_all(&mut self, at: &[Point], rates: &[Real]) {
+        self.add_all_from(&Columns(at, rates));
+    }
+
+    /// [`DetectionMap::add_all`] for the readings of `readings`, however
+    /// they are kept (made one at a time where they are used: a long
+    /// record's map holds no column of them).
+    pub fn add_all_from(&mut self, readings: &impl MapReadings) {
         let h = self.cfg.height;
         let sf = self.cfg.background_variation;
         let l = self.cfg.background_length;
         let mut sums = std::mem::take(&mut self.sums);
         let mut touched = vec![false; self.info.len()];
-        for (&p, &rate) in at.iter().zip(rates) {
+        for (p, rate) in (0..readings.len()).map(|i| readings.reading(i)) {
             if !(p.x.is_finite() && p.y.is_finite() && rate.is_finite()) {
                 continue;
             }
@@ -644,24 +674,35 @@ impl DetectionMap {
     /// map may skip [`DetectionMap::add`] (and call
     /// [`DetectionMap::set_readings`]) and add them only if this fails.
     pub fn correct(&mut self, design: &BackgroundDesign, at: &[Point], rates: &[Real]) -> bool {
-        let n = at.len().min(rates.len()).min(design.readings());
+        self.correct_from(design, &Columns(at, rates))
+    }
+
+    /// [`DetectionMap::correct`] for the readings of `readings`, however
+    /// they are kept (each reading and its weight made again where they
+    /// are used: a long record's map holds no column of them).
+    pub fn correct_from(&mut self, design: &BackgroundDesign, readings: &impl MapReadings) -> bool {
+        let n = readings.len().min(design.readings());
         if n == 0 || self.info.is_empty() {
             return false;
         }
         self.refresh();
         let m1 = design.len + 1;
-        let w: Vec<Real> = (0..n).map(|i| self.reading_weight(rates[i])).collect();
+        // Reading i's position and weight.
+        let weighted = |i: usize| {
+            let (p, rate) = readings.reading(i);
+            (p, self.reading_weight(rate))
+        };
         let mut mm = nalgebra::DMatrix::<Real>::zeros(m1, m1);
         let mut wsum = 0.0;
         let mut row = Vec::new();
         for i in 0..n {
-            let wi = w[i];
-            if !(wi > 0.0 && at[i].x.is_finite() && at[i].y.is_finite()) {
+            let (a, wi) = weighted(i);
+            if !(wi > 0.0 && a.x.is_finite() && a.y.is_finite()) {
                 continue;
             }
             wsum += wi;
             row.clear();
-            design.for_each(i, at[i], |k, v| row.push((k, v)));
+            design.for_each(i, a, |k, v| row.push((k, v)));
             let row = &row;
             mm[(0, 0)] += wi;
             for &(k, v) in row {
@@ -713,13 +754,13 @@ impl DetectionMap {
                 let mut saa = vec![0.0; pts.len()];
                 let mut row: Vec<(usize, Real)> = Vec::new();
                 for r in 0..n {
-                    let a = at[r];
+                    let (a, wr) = weighted(r);
                     // No point of the block within reach (the distance to
                     // the block's box is at most that to any of its points).
                     let dx = (lo.x - a.x).max(a.x - hi.x).max(0.0);
                     let dy = (lo.y - a.y).max(a.y - hi.y).max(0.0);
                     let finite = a.x.is_finite() && a.y.is_finite();
-                    if !(finite && w[r] > 0.0 && dx * dx + dy * dy <= r2) {
+                    if !(finite && wr > 0.0 && dx * dx + dy * dy <= r2) {
                         continue;
                     }
                     let mut made = false;
@@ -734,11 +775,11 @@ impl DetectionMap {
                             made = true;
                         }
                         let gi = 1.0 / (d2 + d2h);
-                        saa[q] += w[r] * gi * gi;
+                        saa[q] += wr * gi * gi;
                         let uq = &mut u[q * m1..(q + 1) * m1];
-                        uq[0] += w[r] * gi;
+                        uq[0] += wr * gi;
                         for &(b, v) in &row {
-                            uq[1 + b] += w[r] * gi * v;
+                            uq[1 + b] += wr * gi * v;
                         }
                     }
                 }

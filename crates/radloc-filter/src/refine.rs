@@ -625,6 +625,12 @@ pub struct Problem<'a> {
     white_var: Real,
     /// [`PROFILE_READINGS`] (a test may lower it).
     profile_readings: usize,
+    /// Over more readings than this, evaluations keep no columns
+    /// ([`STREAM_MIN`]; a test may lower it).
+    stream_min: usize,
+    /// Readings the scan whitens at a time ([`SCAN_BLOCK`]; a test may
+    /// lower it, to a multiple of 4).
+    scan_block: usize,
 }
 
 /// The result of [`Problem::fit_from`].
@@ -637,15 +643,23 @@ pub struct LocalFit {
 }
 
 /// Every reading's rates at one parameter vector: the true rate λ, the
-/// detected rate μ, dμ/dλ, and the source terms 1/(d² + D²) (`q[i·k + j]`
-/// for source j of k), with the sources (x, y, I) they were made from.
+/// detected rate μ and dμ/dλ, with the sources (x, y, I) whose
+/// derivatives are taken (`src`). Over more than [`Problem::stream_min`]
+/// readings (a long recording) the columns are not kept: `at` holds the
+/// parameters, and each reading's rates are made again where they are
+/// needed ([`Problem::rates_at`]), the same numbers.
 #[derive(Debug, Default)]
 struct Evaluation {
     src: Vec<(Real, Real, Real)>,
     lam: Vec<Real>,
     mu: Vec<Real>,
     dmu: Vec<Real>,
+    /// The evaluation without columns: θ and all its sources.
+    at: Option<(Vec<Real>, Vec<SourceTerm>)>,
 }
+
+/// A source's (x, y, I) as the rates take it.
+type SourceTerm = (Real, Real, Real);
 
 /// A source's geometric factor at a reading, 1/(d² + D²) with
 /// `d2h` = D²: the one expression both the rates and their derivatives
@@ -666,6 +680,7 @@ impl Evaluation {
             lam: Vec::new(),
             mu: self.mu,
             dmu: self.dmu,
+            at: self.at,
         }
     }
 }
@@ -705,6 +720,11 @@ const NE_CHUNK: usize = 8192;
 /// ([`Problem::trial_objective`]), and in parallel chunks of.
 const TRIAL_BLOCK: usize = 8 * NE_CHUNK;
 const TRIAL_CHUNK: usize = 2048;
+/// Over more readings than this an evaluation keeps no columns (see
+/// [`Evaluation`]): a long recording's fits hold nothing a reading beyond
+/// the readings themselves, at the price of evaluating each reading again
+/// where it is used. A multiple of 4 (the scan's lanes).
+const STREAM_MIN: usize = TRIAL_BLOCK;
 
 /// A Levenberg-Marquardt fit in progress ([`Problem::run`]).
 struct Lm {
@@ -779,6 +799,8 @@ impl<'a> Problem<'a> {
             ms,
             white_var,
             profile_readings: PROFILE_READINGS,
+            stream_min: STREAM_MIN,
+            scan_block: SCAN_BLOCK,
         }
     }
 
@@ -812,7 +834,15 @@ impl<'a> Problem<'a> {
         ev.lam.clear();
         ev.mu.clear();
         ev.dmu.clear();
+        ev.at = None;
         let n = self.ms.len();
+        if n > self.stream_min {
+            ev.lam.shrink_to_fit();
+            ev.mu.shrink_to_fit();
+            ev.dmu.shrink_to_fit();
+            ev.at = Some((p.theta.clone(), ev.src.clone()));
+            return;
+        }
         if n > chunk {
             // Each reading's rates by themselves: in parallel by chunks,
             // the same numbers.
@@ -858,8 +888,98 @@ impl<'a> Problem<'a> {
                 .sum::<Real>()
     }
 
-    /// Variances of the readings evaluated in `ev`.
+    /// Reading `i`'s (λ, μ, dμ/dλ) in `ev`: its columns, or made again.
+    #[inline]
+    fn rates_at(&self, ev: &Evaluation, i: usize) -> (Real, Real, Real) {
+        match &ev.at {
+            None => (ev.lam[i], ev.mu[i], ev.dmu[i]),
+            Some((theta, src)) => self.eval(theta, src, i),
+        }
+    }
+
+    /// Reading `i`'s variance: `v[i]`, or made again from `ev` when the
+    /// evaluation keeps no columns (`v` is then empty).
+    #[inline]
+    fn variance_at(&self, ev: &Evaluation, v: &[Real], i: usize) -> Real {
+        match &ev.at {
+            None => v[i],
+            Some(_) => self.variance_of(self.rates_at(ev, i).0),
+        }
+    }
+
+    #[inline]
+    fn variance_of(&self, lam: Real) -> Real {
+        reading_variance(
+            lam,
+            self.cfg.dead_time,
+            self.cfg.sample_period,
+            self.white_var,
+        )
+    }
+
+    /// Reading `i`'s μ and its variance in `ev` (with the variances `v`).
+    #[inline]
+    fn mu_and_variance(&self, ev: &Evaluation, v: &[Real], i: usize) -> (Real, Real) {
+        match &ev.at {
+            None => (ev.mu[i], v[i]),
+            Some((theta, src)) => {
+                let (lam, mu, _) = self.eval(theta, src, i);
+                (mu, self.variance_of(lam))
+            }
+        }
+    }
+
+    /// `f(i)` for every reading, handed to `consume` in reading order:
+    /// made by blocks of [`TRIAL_BLOCK`] readings, in parallel chunks of
+    /// [`TRIAL_CHUNK`] within a block (a sum taken in `consume` is then
+    /// the plain sum in reading order, on any number of threads).
+    fn blocked<T: Copy + Default + Send>(
+        &self,
+        f: impl Fn(usize) -> T + Sync,
+        consume: impl FnMut(usize, T),
+    ) {
+        self.blocked_by(TRIAL_BLOCK, TRIAL_CHUNK, f, consume)
+    }
+
+    fn blocked_by<T: Copy + Default + Send>(
+        &self,
+        block: usize,
+        chunk: usize,
+        f: impl Fn(usize) -> T + Sync,
+        mut consume: impl FnMut(usize, T),
+    ) {
+        let n = self.ms.len();
+        if n <= chunk {
+            for i in 0..n {
+                consume(i, f(i));
+            }
+            return;
+        }
+        let mut buf = vec![T::default(); n.min(block)];
+        for start in (0..n).step_by(block) {
+            let these = &mut buf[..(n - start).min(block)];
+            let part = |(c, out): (usize, &mut [T])| {
+                for (r, o) in out.iter_mut().enumerate() {
+                    *o = f(start + c * chunk + r);
+                }
+            };
+            if these.len() > chunk {
+                these.par_chunks_mut(chunk).enumerate().for_each(part);
+            } else {
+                part((0, these));
+            }
+            for (r, &t) in these.iter().enumerate() {
+                consume(start + r, t);
+            }
+        }
+    }
+
+    /// Variances of the readings evaluated in `ev` (empty when it keeps
+    /// no columns: [`Problem::variance_at`] makes them).
     fn variances(&self, ev: &Evaluation) -> Vec<Real> {
+        if ev.at.is_some() {
+            return Vec::new();
+        }
         ev.lam
             .iter()
             .map(|&lam| {
@@ -877,9 +997,16 @@ impl<'a> Problem<'a> {
     /// (evaluated in `ev`).
     fn weighted_objective(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Real {
         let mut s = 0.0;
-        for i in 0..self.ms.len() {
-            let e = self.ms[i].cps - ev.mu[i];
-            s += 0.5 * e * e / v[i];
+        let mut add = |i: usize, (mu, vi): (Real, Real)| {
+            let e = self.ms[i].cps - mu;
+            s += 0.5 * e * e / vi;
+        };
+        if ev.at.is_none() {
+            for i in 0..self.ms.len() {
+                add(i, (ev.mu[i], v[i]));
+            }
+        } else {
+            self.blocked(|i| self.mu_and_variance(ev, v, i), add);
         }
         s + self.prior_term(p)
     }
@@ -887,34 +1014,41 @@ impl<'a> Problem<'a> {
     /// [`Problem::weighted_objective`] at `p`, evaluated on the way by
     /// blocks of readings (in parallel within a block, the sum in reading
     /// order: the same number, without an evaluation a reading).
-    fn trial_objective(&self, p: &Params, v: &[Real]) -> Real {
-        self.trial_objective_by(p, v, TRIAL_BLOCK, TRIAL_CHUNK)
+    fn trial_objective(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Real {
+        self.trial_objective_by(p, ev, v, TRIAL_BLOCK, TRIAL_CHUNK)
     }
 
     /// [`Problem::trial_objective`] by blocks of `block` readings, in
-    /// parallel chunks of `chunk`.
-    fn trial_objective_by(&self, p: &Params, v: &[Real], block: usize, chunk: usize) -> Real {
+    /// parallel chunks of `chunk`; the variances those of the point `ev`
+    /// (with `v`) evaluates.
+    fn trial_objective_by(
+        &self,
+        p: &Params,
+        ev: &Evaluation,
+        v: &[Real],
+        block: usize,
+        chunk: usize,
+    ) -> Real {
         let src: Vec<(Real, Real, Real)> = (0..p.sources()).map(|j| p.source(j)).collect();
-        let n = self.ms.len();
-        let mut mu = vec![0.0; n.min(block)];
         let mut s = 0.0;
-        for start in (0..n).step_by(block) {
-            let these = &mut mu[..(n - start).min(block)];
-            let part = |(c, out): (usize, &mut [Real])| {
-                for (r, m) in out.iter_mut().enumerate() {
-                    *m = self.eval(&p.theta, &src, start + c * chunk + r).1;
-                }
-            };
-            if these.len() > chunk {
-                these.par_chunks_mut(chunk).enumerate().for_each(part);
-            } else {
-                part((0, these));
-            }
-            for (r, m) in these.iter().enumerate() {
-                let i = start + r;
-                let e = self.ms[i].cps - m;
-                s += 0.5 * e * e / v[i];
-            }
+        let add = |i: usize, (m, vi): (Real, Real)| {
+            let e = self.ms[i].cps - m;
+            s += 0.5 * e * e / vi;
+        };
+        if ev.at.is_none() {
+            self.blocked_by(
+                block,
+                chunk,
+                |i| (self.eval(&p.theta, &src, i).1, v[i]),
+                add,
+            );
+        } else {
+            self.blocked_by(
+                block,
+                chunk,
+                |i| (self.eval(&p.theta, &src, i).1, self.variance_at(ev, v, i)),
+                add,
+            );
         }
         s + self.prior_term(p)
     }
@@ -923,16 +1057,23 @@ impl<'a> Problem<'a> {
     /// itself.
     fn nll(&self, ev: &Evaluation) -> Real {
         let mut s = 0.0;
-        for i in 0..self.ms.len() {
-            let lam = ev.lam[i];
-            let v = reading_variance(
-                lam,
-                self.cfg.dead_time,
-                self.cfg.sample_period,
-                self.white_var,
-            );
-            let e = self.ms[i].cps - ev.mu[i];
+        let mut add = |i: usize, (lam, mu): (Real, Real)| {
+            let v = self.variance_of(lam);
+            let e = self.ms[i].cps - mu;
             s += 0.5 * (LN_2PI + v.ln() + e * e / v);
+        };
+        if ev.at.is_none() {
+            for i in 0..self.ms.len() {
+                add(i, (ev.lam[i], ev.mu[i]));
+            }
+        } else {
+            self.blocked(
+                |i| {
+                    let (lam, mu, _) = self.rates_at(ev, i);
+                    (lam, mu)
+                },
+                add,
+            );
         }
         s
     }
@@ -1018,9 +1159,10 @@ impl<'a> Problem<'a> {
         let mut border: Vec<Real> = vec![0.0; nb];
         let w = h.half_bandwidth();
         for i in range {
-            let wi = 1.0 / v[i];
-            let e = self.ms[i].cps - ev.mu[i];
-            self.jacobian_row(i, ev, &mut bumps, &mut border);
+            let (mu, dmu, vi) = self.mu_dmu_variance(ev, v, i);
+            let wi = 1.0 / vi;
+            let e = self.ms[i].cps - mu;
+            self.jacobian_row(i, dmu, &ev.src, &mut bumps, &mut border);
             for (a, &(ka, va)) in bumps.iter().enumerate() {
                 let va = va * wi;
                 grad[1 + ka] += va * e;
@@ -1042,25 +1184,39 @@ impl<'a> Problem<'a> {
         (h, grad)
     }
 
-    /// Reading `i`'s non-zero derivatives of μ at `ev`: the bumps'
-    /// (index, value) in increasing order into `bumps`, then b₀'s and the
-    /// sources' (x, y, ln I) into `border` (of length 1 + 3k).
+    /// Reading `i`'s μ, dμ/dλ and variance in `ev` (with the variances
+    /// `v`; the columns need not hold λ).
+    #[inline]
+    fn mu_dmu_variance(&self, ev: &Evaluation, v: &[Real], i: usize) -> (Real, Real, Real) {
+        match &ev.at {
+            None => (ev.mu[i], ev.dmu[i], v[i]),
+            Some((theta, src)) => {
+                let (lam, mu, dmu) = self.eval(theta, src, i);
+                (mu, dmu, self.variance_of(lam))
+            }
+        }
+    }
+
+    /// Reading `i`'s non-zero derivatives of μ (with dμ/dλ = `dmu`, the
+    /// sources `src` differentiated): the bumps' (index, value) in
+    /// increasing order into `bumps`, then b₀'s and the sources' (x, y,
+    /// ln I) into `border` (of length 1 + 3k).
     #[inline]
     fn jacobian_row(
         &self,
         i: usize,
-        ev: &Evaluation,
+        dmu: Real,
+        src: &[(Real, Real, Real)],
         bumps: &mut Vec<(usize, Real)>,
         border: &mut [Real],
     ) {
         let z = &self.ms[i];
-        let dmu = ev.dmu[i];
         let d2h = self.cfg.height * self.cfg.height;
         bumps.clear();
         self.basis
             .for_each(i, z.position(), |kb, b| bumps.push((kb, dmu * b)));
         border[0] = dmu;
-        for (j, &(x, y, l)) in ev.src.iter().enumerate() {
+        for (j, &(x, y, l)) in src.iter().enumerate() {
             let q = geometric(z, x, y, d2h);
             let c = dmu * l * 2.0 * q * q;
             border[1 + 3 * j] = c * (z.x - x);
@@ -1110,9 +1266,19 @@ impl<'a> Problem<'a> {
         let mut flat_b: Vec<Real> = Vec::new();
         let mut borders = vec![0.0; sampled.len() * nb];
         let mut bumps = Vec::new();
+        // The sampled readings' dμ/dλ and variances.
+        let mut gv: Vec<(Real, Real)> = Vec::with_capacity(sampled.len());
         offsets.push(0);
         for (r, &i) in sampled.iter().enumerate() {
-            self.jacobian_row(i, ev, &mut bumps, &mut borders[r * nb..(r + 1) * nb]);
+            let (_, dmu, vi) = self.mu_dmu_variance(ev, v, i);
+            gv.push((dmu, vi));
+            self.jacobian_row(
+                i,
+                dmu,
+                &ev.src,
+                &mut bumps,
+                &mut borders[r * nb..(r + 1) * nb],
+            );
             flat_k.extend(bumps.iter().map(|&(k, _)| k as u32));
             flat_b.extend(bumps.iter().map(|&(_, b)| b));
             offsets.push(flat_b.len());
@@ -1128,8 +1294,8 @@ impl<'a> Problem<'a> {
         let ratio: Vec<Real> = (0..ny)
             .into_par_iter()
             .flat_map_iter(|jy| {
-                let (flat_k, flat_b, offsets, borders, fac, sampled) =
-                    (&flat_k, &flat_b, &offsets, &borders, &fac, &sampled);
+                let (flat_k, flat_b, offsets, borders, fac, sampled, gv) =
+                    (&flat_k, &flat_b, &offsets, &borders, &fac, &sampled, &gv);
                 let mut ua = vec![0.0; m];
                 let mut uc = vec![0.0; nb];
                 (0..nx).map(move |ix| {
@@ -1142,8 +1308,9 @@ impl<'a> Problem<'a> {
                         if d2 > r2 {
                             continue;
                         }
-                        let gi = ev.dmu[i] / (d2 + d2h);
-                        let wi = scale * gi / v[i];
+                        let (dmu, vi) = gv[r];
+                        let gi = dmu / (d2 + d2h);
+                        let wi = scale * gi / vi;
                         s += wi * gi;
                         let span = offsets[r]..offsets[r + 1];
                         for (&k, &b) in flat_k[span.clone()].iter().zip(&flat_b[span]) {
@@ -1327,7 +1494,7 @@ impl<'a> Problem<'a> {
                     *t += d;
                 }
                 if self.in_bounds(&cand) {
-                    let sc = self.trial_objective(&cand, v);
+                    let sc = self.trial_objective(&cand, ev, v);
                     if sc <= *s {
                         let gained = *s - sc;
                         *p = cand;
@@ -1444,52 +1611,75 @@ impl<'a> Problem<'a> {
     fn scan_top(&self, f: &Fit, k: usize) -> Vec<(Point, Real, Real)> {
         let ev = self.evaluated(&f.params);
         let v = self.variances(&ev);
-        // Only μ and dμ/dλ are needed from here on; the whitened residuals
-        // e and slopes a then take their place (a long recording's scan
-        // holds no other copy a reading).
-        let mut ev = ev.into_field();
+        // Only μ and dμ/dλ are needed from here on.
+        let ev = ev.into_field();
         let profile = self.profile_grid(&f.params, &ev, &v);
-        for ((z, mu), (dmu, v)) in self
-            .ms
-            .iter()
-            .zip(&mut ev.mu)
-            .zip(ev.dmu.iter_mut().zip(&v))
-        {
-            let sw = 1.0 / v.sqrt();
-            *mu = (z.cps - *mu) * sw;
-            *dmu *= sw;
-        }
-        drop(v);
-        let (e, a) = (ev.mu, ev.dmu);
         let (min, max) = self.cfg.region.bbox();
         let area = self.cfg.region.area().max(1.0);
         let step = (area / 20_000.0).sqrt().max(0.25);
         let d2h = self.cfg.height * self.cfg.height;
         let nx = ((max.x - min.x) / step).ceil() as usize + 1;
         let ny = ((max.y - min.y) / step).ceil() as usize + 1;
-        let xs: Vec<Real> = self.ms.iter().map(|z| z.x).collect();
-        let ys: Vec<Real> = self.ms.iter().map(|z| z.y).collect();
-        // (gain, intensity) per grid point; gain −∞ where no source helps.
-        // Rows in parallel; each point sums over the readings in a fixed
-        // order (four interleaved partial sums, so that the loop
-        // vectorises), whatever the number of threads.
-        let grid: Vec<(Real, Real)> = (0..ny)
+        let point =
+            |ix: usize, jy: usize| Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
+        // Each grid point's sums over the readings (scan_sums), by blocks
+        // of SCAN_BLOCK readings: the whitened residuals e and slopes a
+        // of a block at a time, the sums' lanes carried from block to
+        // block, so that they are the sums over all readings in one pass,
+        // bit for bit. Rows in parallel; each point sums in a fixed order
+        // whatever the number of threads.
+        let n = self.ms.len();
+        let inside: Vec<bool> = (0..nx * ny)
             .into_par_iter()
-            .flat_map_iter(|jy| {
-                let (xs, ys, a, e, profile) = (&xs, &ys, &a, &e, &profile);
-                (0..nx).map(move |ix| {
-                    let c = Point::new(min.x + ix as Real * step, min.y + jy as Real * step);
-                    if !self.cfg.region.in_boundary(c) {
-                        return (Real::NEG_INFINITY, 0.0);
+            .map(|idx| self.cfg.region.in_boundary(point(idx % nx, idx / nx)))
+            .collect();
+        let mut lanes = vec![ScanLanes::default(); nx * ny];
+        let block = self.scan_block.min(n.max(1));
+        let mut cols: Vec<[Real; 4]> = Vec::with_capacity(block);
+        for start in (0..n).step_by(block) {
+            let end = (start + block).min(n);
+            let whiten = |i: usize| {
+                let z = &self.ms[i];
+                let (mu, dmu, vi) = self.mu_dmu_variance(&ev, &v, i);
+                let sw = 1.0 / vi.sqrt();
+                [z.x, z.y, (z.cps - mu) * sw, dmu * sw]
+            };
+            cols.clear();
+            cols.resize(end - start, [0.0; 4]);
+            cols.par_chunks_mut(TRIAL_CHUNK)
+                .enumerate()
+                .for_each(|(c, out)| {
+                    for (r, o) in out.iter_mut().enumerate() {
+                        *o = whiten(start + c * TRIAL_CHUNK + r);
                     }
-                    let (num, den) = scan_sums(c, xs, ys, a, e, d2h);
-                    let den = den * profile.as_ref().map_or(1.0, |g| g.at(c));
-                    if num > 0.0 && den > 0.0 {
-                        (0.5 * num * num / den, num / den)
-                    } else {
-                        (Real::NEG_INFINITY, 0.0)
+                });
+            let last = end == n;
+            let cols = &cols;
+            lanes.par_chunks_mut(nx).enumerate().for_each(|(jy, row)| {
+                for (ix, l) in row.iter_mut().enumerate() {
+                    if inside[jy * nx + ix] {
+                        l.add(point(ix, jy), cols, d2h, last);
                     }
-                })
+                }
+            });
+        }
+        drop((ev, v));
+        // (gain, intensity) per grid point; gain −∞ where no source helps.
+        let grid: Vec<(Real, Real)> = lanes
+            .par_iter()
+            .enumerate()
+            .map(|(idx, l)| {
+                if !inside[idx] {
+                    return (Real::NEG_INFINITY, 0.0);
+                }
+                let c = point(idx % nx, idx / nx);
+                let (num, den) = l.sums();
+                let den = den * profile.as_ref().map_or(1.0, |g| g.at(c));
+                if num > 0.0 && den > 0.0 {
+                    (0.5 * num * num / den, num / den)
+                } else {
+                    (Real::NEG_INFINITY, 0.0)
+                }
             })
             .collect();
         // Local maxima (no neighbour higher), strongest first, at least
@@ -1566,9 +1756,15 @@ impl<'a> Problem<'a> {
             return self.white_var;
         }
         let ev = self.evaluated(&f.params);
-        let e = |i: usize| self.ms[i].cps - ev.mu[i];
-        let c =
-            |i: usize| reading_variance(ev.lam[i], self.cfg.dead_time, self.cfg.sample_period, 0.0);
+        let e = |i: usize| self.ms[i].cps - self.rates_at(&ev, i).1;
+        let c = |i: usize| {
+            reading_variance(
+                self.rates_at(&ev, i).0,
+                self.cfg.dead_time,
+                self.cfg.sample_period,
+                0.0,
+            )
+        };
         // Successive differences of the residuals, their deviations and
         // the pairs' counting variances, in turn in one buffer (each median
         // is of a multiset, whatever order the one before left).
@@ -1785,8 +1981,9 @@ impl<'a> Problem<'a> {
                 let mut excess = 0.0;
                 for (i, z) in self.ms.iter().enumerate() {
                     if z.position().dist2(c) <= r2 {
-                        let e = z.cps - ev.mu[i];
-                        excess += 0.5 * (e * e / v[i] - 1.0);
+                        let (mu, vi) = self.mu_and_variance(&ev, &v, i);
+                        let e = z.cps - mu;
+                        excess += 0.5 * (e * e / vi - 1.0);
                     }
                 }
                 (excess, j)
@@ -1956,43 +2153,57 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Σ q_i e_i and Σ q_i² with q_i = a_i / (|z_i − c|² + D²), `d2h` = D²,
-/// in four interleaved partial sums (four wide), in a fixed order.
-fn scan_sums(
-    c: Point,
-    xs: &[Real],
-    ys: &[Real],
-    a: &[Real],
-    e: &[Real],
-    d2h: Real,
-) -> (Real, Real) {
-    use wide::f64x4;
-    let load = |s: &[Real]| f64x4::from([s[0], s[1], s[2], s[3]]);
-    let (cx, cy, dh) = (f64x4::splat(c.x), f64x4::splat(c.y), f64x4::splat(d2h));
-    let (mut num, mut den) = (f64x4::ZERO, f64x4::ZERO);
-    let chunks = xs
-        .chunks_exact(4)
-        .zip(ys.chunks_exact(4))
-        .zip(a.chunks_exact(4).zip(e.chunks_exact(4)));
-    for ((x, y), (a, e)) in chunks {
-        let (dx, dy) = (load(x) - cx, load(y) - cy);
-        let q = load(a) / (dx * dx + dy * dy + dh);
-        num += q * load(e);
-        den += q * q;
+/// Readings a scan whitens at a time ([`Problem::scan_top`]): a
+/// multiple of 4, so that every block but the last fills the lanes whole.
+const SCAN_BLOCK: usize = TRIAL_BLOCK;
+
+/// A scan point's sums Σ q e and Σ q² over the readings (q = a/(d² + D²)
+/// at the point), in four interleaved lanes (so that the loop vectorises)
+/// and the last readings' tail, carried over blocks of readings.
+#[derive(Debug, Clone, Copy, Default)]
+struct ScanLanes {
+    num: [Real; 4],
+    den: [Real; 4],
+    tail: (Real, Real),
+}
+
+impl ScanLanes {
+    /// Adds a block of readings' (x, y, e, a) at point `c`; `last`: the
+    /// final block (its readings beyond a multiple of 4 go to the tail).
+    fn add(&mut self, c: Point, cols: &[[Real; 4]], d2h: Real, last: bool) {
+        use wide::f64x4;
+        let (cx, cy, dh) = (f64x4::splat(c.x), f64x4::splat(c.y), f64x4::splat(d2h));
+        let (mut num, mut den) = (f64x4::from(self.num), f64x4::from(self.den));
+        let chunks = cols.chunks_exact(4);
+        let rest = chunks.remainder();
+        for r in chunks {
+            let lane = |k: usize| f64x4::from([r[0][k], r[1][k], r[2][k], r[3][k]]);
+            let (dx, dy) = (lane(0) - cx, lane(1) - cy);
+            let q = lane(3) / (dx * dx + dy * dy + dh);
+            num += q * lane(2);
+            den += q * q;
+        }
+        self.num = num.to_array();
+        self.den = den.to_array();
+        debug_assert!(last || rest.is_empty(), "a block not of whole lanes");
+        let (mut tn, mut td) = self.tail;
+        for &[x, y, e, a] in rest {
+            let (dx, dy) = (x - c.x, y - c.y);
+            let q = a / (dx * dx + dy * dy + d2h);
+            tn += q * e;
+            td += q * q;
+        }
+        self.tail = (tn, td);
     }
-    let (num, den) = (num.to_array(), den.to_array());
-    let (mut tn, mut td) = (0.0, 0.0);
-    let full = xs.len() - xs.len() % 4;
-    for i in full..xs.len() {
-        let (dx, dy) = (xs[i] - c.x, ys[i] - c.y);
-        let q = a[i] / (dx * dx + dy * dy + d2h);
-        tn += q * e[i];
-        td += q * q;
+
+    /// (Σ q e, Σ q²).
+    fn sums(&self) -> (Real, Real) {
+        let (num, den) = (self.num, self.den);
+        (
+            (num[0] + num[2]) + (num[1] + num[3]) + self.tail.0,
+            (den[0] + den[2]) + (den[1] + den[3]) + self.tail.1,
+        )
     }
-    (
-        (num[0] + num[2]) + (num[1] + num[3]) + tn,
-        (den[0] + den[2]) + (den[1] + den[3]) + td,
-    )
 }
 
 /// Refines the filter's final `background` and `sources` over the readings
@@ -2367,14 +2578,15 @@ mod tests {
         // A trial's objective without an evaluation, by blocks and chunks
         // that do not divide the readings: the weighted objective, bit
         // for bit (the variances those of another point, as in a trial).
-        let v = pr.variances(&pr.evaluated(&pr.start(470.0, &[])));
+        let other = pr.evaluated(&pr.start(470.0, &[]));
+        let v = pr.variances(&other);
         for q in [p.clone(), pr.start(470.0, &[])] {
             let want = pr.weighted_objective(&q, &pr.evaluated(&q), &v);
             for (block, chunk) in [(97, 13), (1000, 1000), (ms.len(), 7)] {
-                let got = pr.trial_objective_by(&q, &v, block, chunk);
+                let got = pr.trial_objective_by(&q, &other, &v, block, chunk);
                 assert_eq!(got.to_bits(), want.to_bits(), "{block} / {chunk}");
             }
-            assert_eq!(pr.trial_objective(&q, &v).to_bits(), want.to_bits());
+            assert_eq!(pr.trial_objective(&q, &other, &v).to_bits(), want.to_bits());
         }
         let ev = pr.evaluated(&p);
         let v = pr.variances(&ev);
@@ -2812,6 +3024,45 @@ mod tests {
         for (a, b) in whole.ratio.iter().zip(&sampled.ratio) {
             assert!((a - b).abs() < 1e-9, "{a} against {b}");
         }
+    }
+
+    #[test]
+    fn a_long_record_keeps_no_columns_and_refines_the_same() {
+        // Two sources and a hill of background, noisy readings: refined
+        // with every evaluation's columns, and with none (each reading's
+        // rates made again where used, as over a long recording) and the
+        // scan by blocks of 12 readings: the same refinement, bit for bit.
+        let cfg = config(65.0);
+        let truth = [
+            Source {
+                x: 12.5,
+                y: 6.5,
+                intensity: 19_000.0,
+            },
+            Source {
+                x: 6.0,
+                y: 10.3,
+                intensity: 1_380.0,
+            },
+        ];
+        let ms = readings(&cfg, 500.0, &truth, 1.0, 7);
+        assert!(ms.len() % 12 != 0 && ms.len() > 100);
+        let start = [Source {
+            x: 12.0,
+            y: 6.0,
+            intensity: 15_000.0,
+        }];
+        let kept = Problem::with_white_variance(&cfg, &ms, 25.0);
+        let mut made = Problem::with_white_variance(&cfg, &ms, 25.0);
+        made.stream_min = 0;
+        made.scan_block = 12;
+        let p = kept.start(480.0, &start);
+        assert_eq!(made.evaluated(&p).mu.len(), 0);
+        assert_eq!(kept.evaluated(&p).mu.len(), ms.len());
+        let a = kept.refine(480.0, &start);
+        let b = made.refine(480.0, &start);
+        assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        assert_eq!(a.valid_sources().count(), 2, "{a:?}");
     }
 
     #[test]

@@ -377,37 +377,52 @@ pub fn final_detection_map(
         (None, None) => (scenario.background.rate, Vec::new(), Vec::new()),
     };
     let mut map = DetectionMap::new(cfg);
-    let (at, rates): (Vec<Point>, Vec<Real>) = measurements
-        .iter()
-        .map(|z| {
-            let p = z.position();
-            (
-                p,
-                radloc_core::physics::expected_rate(p, background, &sources, h),
-            )
-        })
-        .unzip();
+    // The readings and their rates under the estimate, made where they
+    // are used (no column of them: a long record's map holds nothing a
+    // reading).
+    struct Rated<'a> {
+        ms: &'a [Measurement],
+        background: Real,
+        sources: &'a [Source],
+        h: Real,
+    }
+    impl radloc_filter::detection::MapReadings for Rated<'_> {
+        fn len(&self) -> usize {
+            self.ms.len()
+        }
+        fn reading(&self, i: usize) -> (Point, Real) {
+            let p = self.ms[i].position();
+            let rate =
+                radloc_core::physics::expected_rate(p, self.background, self.sources, self.h);
+            (p, rate)
+        }
+    }
+    let rated = Rated {
+        ms: measurements,
+        background,
+        sources: &sources,
+        h,
+    };
     let design = radloc_filter::refine::background_design(
         &RefineConfig::from_scenario(scenario),
         measurements,
     );
-    let add_all = |map: &mut DetectionMap| map.add_all(&at, &rates);
+    let add_all = |map: &mut DetectionMap| map.add_all_from(&rated);
     if map.exact_stride(design.len + 1) == 1 {
         // Every point is computed exactly: the local approximation
         // would be overwritten, so it is built only if that fails.
-        let finite = at
-            .iter()
-            .zip(&rates)
+        let finite = (0..measurements.len())
+            .map(|i| radloc_filter::detection::MapReadings::reading(&rated, i))
             .filter(|(p, r)| p.x.is_finite() && p.y.is_finite() && r.is_finite())
             .count();
         map.set_readings(finite);
-        if !map.correct(&design, &at, &rates) {
+        if !map.correct_from(&design, &rated) {
             map.set_readings(0);
             add_all(&mut map);
         }
     } else {
         add_all(&mut map);
-        map.correct(&design, &at, &rates);
+        map.correct_from(&design, &rated);
     }
     (map, found)
 }
