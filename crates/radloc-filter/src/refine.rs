@@ -661,6 +661,12 @@ struct Evaluation {
 /// A source's (x, y, I) as the rates take it.
 type SourceTerm = (Real, Real, Real);
 
+/// A scan block's reading r and its (x, y) and (e, a) slots.
+type ScanRow<'a> = (
+    usize,
+    ((&'a mut Real, &'a mut Real), (&'a mut Real, &'a mut Real)),
+);
+
 /// A source's geometric factor at a reading, 1/(d² + D²) with
 /// `d2h` = D²: the one expression both the rates and their derivatives
 /// use (the derivatives recompute it rather than keep it a reading).
@@ -1635,24 +1641,38 @@ impl<'a> Problem<'a> {
             .collect();
         let mut lanes = vec![ScanLanes::default(); nx * ny];
         let block = self.scan_block.min(n.max(1));
-        let mut cols: Vec<[Real; 4]> = Vec::with_capacity(block);
+        // The block's columns (x, y, e, a), apart so that the lanes load
+        // four readings at once.
+        let mut cols: [Vec<Real>; 4] = std::array::from_fn(|_| Vec::with_capacity(block));
         for start in (0..n).step_by(block) {
             let end = (start + block).min(n);
-            let whiten = |i: usize| {
+            for c in &mut cols {
+                c.clear();
+                c.resize(end - start, 0.0);
+            }
+            let [xs, ys, es, as_] = &mut cols;
+            let whiten = |(r, ((x, y), (e, a))): ScanRow<'_>| {
+                let i = start + r;
                 let z = &self.ms[i];
                 let (mu, dmu, vi) = self.mu_dmu_variance(&ev, &v, i);
                 let sw = 1.0 / vi.sqrt();
-                [z.x, z.y, (z.cps - mu) * sw, dmu * sw]
+                (*x, *y, *e, *a) = (z.x, z.y, (z.cps - mu) * sw, dmu * sw);
             };
-            cols.clear();
-            cols.resize(end - start, [0.0; 4]);
-            cols.par_chunks_mut(TRIAL_CHUNK)
-                .enumerate()
-                .for_each(|(c, out)| {
-                    for (r, o) in out.iter_mut().enumerate() {
-                        *o = whiten(start + c * TRIAL_CHUNK + r);
-                    }
-                });
+            if ev.at.is_some() {
+                // Each reading evaluated again: in parallel.
+                xs.par_iter_mut()
+                    .zip(ys.par_iter_mut())
+                    .zip(es.par_iter_mut().zip(as_.par_iter_mut()))
+                    .enumerate()
+                    .with_min_len(TRIAL_CHUNK)
+                    .for_each(whiten);
+            } else {
+                xs.iter_mut()
+                    .zip(ys.iter_mut())
+                    .zip(es.iter_mut().zip(as_.iter_mut()))
+                    .enumerate()
+                    .for_each(whiten);
+            }
             let last = end == n;
             let cols = &cols;
             lanes.par_chunks_mut(nx).enumerate().for_each(|(jy, row)| {
@@ -2170,27 +2190,31 @@ struct ScanLanes {
 impl ScanLanes {
     /// Adds a block of readings' (x, y, e, a) at point `c`; `last`: the
     /// final block (its readings beyond a multiple of 4 go to the tail).
-    fn add(&mut self, c: Point, cols: &[[Real; 4]], d2h: Real, last: bool) {
+    fn add(&mut self, c: Point, cols: &[Vec<Real>; 4], d2h: Real, last: bool) {
         use wide::f64x4;
+        let [xs, ys, e, a] = cols;
+        let load = |s: &[Real]| f64x4::from([s[0], s[1], s[2], s[3]]);
         let (cx, cy, dh) = (f64x4::splat(c.x), f64x4::splat(c.y), f64x4::splat(d2h));
         let (mut num, mut den) = (f64x4::from(self.num), f64x4::from(self.den));
-        let chunks = cols.chunks_exact(4);
-        let rest = chunks.remainder();
-        for r in chunks {
-            let lane = |k: usize| f64x4::from([r[0][k], r[1][k], r[2][k], r[3][k]]);
-            let (dx, dy) = (lane(0) - cx, lane(1) - cy);
-            let q = lane(3) / (dx * dx + dy * dy + dh);
-            num += q * lane(2);
+        let chunks = xs
+            .chunks_exact(4)
+            .zip(ys.chunks_exact(4))
+            .zip(a.chunks_exact(4).zip(e.chunks_exact(4)));
+        for ((x, y), (a, e)) in chunks {
+            let (dx, dy) = (load(x) - cx, load(y) - cy);
+            let q = load(a) / (dx * dx + dy * dy + dh);
+            num += q * load(e);
             den += q * q;
         }
         self.num = num.to_array();
         self.den = den.to_array();
-        debug_assert!(last || rest.is_empty(), "a block not of whole lanes");
+        let full = xs.len() - xs.len() % 4;
+        debug_assert!(last || full == xs.len(), "a block not of whole lanes");
         let (mut tn, mut td) = self.tail;
-        for &[x, y, e, a] in rest {
-            let (dx, dy) = (x - c.x, y - c.y);
-            let q = a / (dx * dx + dy * dy + d2h);
-            tn += q * e;
+        for i in full..xs.len() {
+            let (dx, dy) = (xs[i] - c.x, ys[i] - c.y);
+            let q = a[i] / (dx * dx + dy * dy + d2h);
+            tn += q * e[i];
             td += q * q;
         }
         self.tail = (tn, td);
