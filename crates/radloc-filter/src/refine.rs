@@ -749,10 +749,10 @@ struct Lm {
     /// The iteration the fit was given up at, when it was: its normal
     /// equations and the first trial's step if the test made it.
     pending: Option<Pending>,
-    /// Given up and put aside: `ev` and `v` are emptied (a
-    /// fit over 10^5 readings holds some 10 MB in them) and made again
-    /// from `p` when the fit resumes: the same numbers, as they are a
-    /// function of `p` alone.
+    /// Given up and put aside: `ev` and `v` are emptied (a survey's fit
+    /// of 65 536 readings holds some 2 MB in them; a longer record's
+    /// hold no columns anyway) and made again from `p` when the fit
+    /// resumes: the same numbers, as they are a function of `p` alone.
     shelved: bool,
 }
 
