@@ -183,11 +183,10 @@ impl Confirmer {
         self.ys.push(z.y);
         self.rates.push(z.cps);
         self.index(z);
-        let n = self.n;
-        if n >= 8 && (n.is_power_of_two() || n % 256 == 0) {
+        if self.white_noise_due() {
             let w =
                 white_noise_variance_of(&self.rates, self.cfg.dead_time, self.cfg.sample_period);
-            self.white_var = if w.is_finite() { w } else { 0.0 };
+            self.set_white(w);
         }
     }
 
@@ -200,15 +199,25 @@ impl Confirmer {
         assert_eq!(record.len(), self.n + 1, "one reading more than indexed");
         debug_assert!(self.rates.is_empty(), "push_from after push");
         self.index(&record[self.n]);
-        let n = self.n;
-        if n >= 8 && (n.is_power_of_two() || n % 256 == 0) {
+        if self.white_noise_due() {
             let w = crate::refine::white_noise_variance(
                 record,
                 self.cfg.dead_time,
                 self.cfg.sample_period,
             );
-            self.white_var = if w.is_finite() { w } else { 0.0 };
+            self.set_white(w);
         }
+    }
+
+    /// Whether the white noise is re-estimated at this many readings: 8,
+    /// 16, 32, ... and every 256 beyond 256.
+    fn white_noise_due(&self) -> bool {
+        let n = self.n;
+        n >= 8 && (n.is_power_of_two() || n % 256 == 0)
+    }
+
+    fn set_white(&mut self, w: Real) {
+        self.white_var = if w.is_finite() { w } else { 0.0 };
     }
 
     /// Indexes reading number `self.n`, `z`, by its square.
@@ -242,6 +251,7 @@ impl Confirmer {
             grid,
             xs,
             ys,
+            rates,
             near,
             ..
         } = self;
@@ -264,7 +274,7 @@ impl Confirmer {
             }
         }
         let within = |i: u32| {
-            let (x, y, _) = src.at(xs, ys, &[], i as usize);
+            let (x, y, _) = src.at(xs, ys, rates, i as usize);
             (x - p.x).powi(2) + (y - p.y).powi(2) <= r2
         };
         let total: usize = cells.iter().map(|c| c.len()).sum();
@@ -453,7 +463,7 @@ impl Src<'_> {
     #[inline]
     fn at(self, xs: &[Real], ys: &[Real], rates: &[Real], i: usize) -> (Real, Real, Real) {
         match self {
-            Src::Own => (xs[i], ys[i], rates.get(i).copied().unwrap_or(Real::NAN)),
+            Src::Own => (xs[i], ys[i], rates[i]),
             Src::Record(r) => (r[i].x, r[i].y, r[i].cps),
         }
     }

@@ -661,12 +661,6 @@ struct Evaluation {
 /// A source's (x, y, I) as the rates take it.
 type SourceTerm = (Real, Real, Real);
 
-/// A scan block's reading r and its (x, y) and (e, a) slots.
-type ScanRow<'a> = (
-    usize,
-    ((&'a mut Real, &'a mut Real), (&'a mut Real, &'a mut Real)),
-);
-
 /// A source's geometric factor at a reading, 1/(d² + D²) with
 /// `d2h` = D²: the one expression both the rates and their derivatives
 /// use (the derivatives recompute it rather than keep it a reading).
@@ -903,16 +897,6 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// Reading `i`'s variance: `v[i]`, or made again from `ev` when the
-    /// evaluation keeps no columns (`v` is then empty).
-    #[inline]
-    fn variance_at(&self, ev: &Evaluation, v: &[Real], i: usize) -> Real {
-        match &ev.at {
-            None => v[i],
-            Some(_) => self.variance_of(self.rates_at(ev, i).0),
-        }
-    }
-
     #[inline]
     fn variance_of(&self, lam: Real) -> Real {
         reading_variance(
@@ -921,18 +905,6 @@ impl<'a> Problem<'a> {
             self.cfg.sample_period,
             self.white_var,
         )
-    }
-
-    /// Reading `i`'s μ and its variance in `ev` (with the variances `v`).
-    #[inline]
-    fn mu_and_variance(&self, ev: &Evaluation, v: &[Real], i: usize) -> (Real, Real) {
-        match &ev.at {
-            None => (ev.mu[i], v[i]),
-            Some((theta, src)) => {
-                let (lam, mu, _) = self.eval(theta, src, i);
-                (mu, self.variance_of(lam))
-            }
-        }
     }
 
     /// `f(i)` for every reading, handed to `consume` in reading order:
@@ -981,7 +953,7 @@ impl<'a> Problem<'a> {
     }
 
     /// Variances of the readings evaluated in `ev` (empty when it keeps
-    /// no columns: [`Problem::variance_at`] makes them).
+    /// no columns: [`Problem::mu_dmu_variance`] makes them).
     fn variances(&self, ev: &Evaluation) -> Vec<Real> {
         if ev.at.is_some() {
             return Vec::new();
@@ -1003,17 +975,13 @@ impl<'a> Problem<'a> {
     /// (evaluated in `ev`).
     fn weighted_objective(&self, p: &Params, ev: &Evaluation, v: &[Real]) -> Real {
         let mut s = 0.0;
-        let mut add = |i: usize, (mu, vi): (Real, Real)| {
-            let e = self.ms[i].cps - mu;
-            s += 0.5 * e * e / vi;
-        };
-        if ev.at.is_none() {
-            for i in 0..self.ms.len() {
-                add(i, (ev.mu[i], v[i]));
-            }
-        } else {
-            self.blocked(|i| self.mu_and_variance(ev, v, i), add);
-        }
+        self.blocked(
+            |i| self.mu_dmu_variance(ev, v, i),
+            |i, (mu, _, vi)| {
+                let e = self.ms[i].cps - mu;
+                s += 0.5 * e * e / vi;
+            },
+        );
         s + self.prior_term(p)
     }
 
@@ -1041,21 +1009,17 @@ impl<'a> Problem<'a> {
             let e = self.ms[i].cps - m;
             s += 0.5 * e * e / vi;
         };
-        if ev.at.is_none() {
-            self.blocked_by(
-                block,
-                chunk,
-                |i| (self.eval(&p.theta, &src, i).1, v[i]),
-                add,
-            );
-        } else {
-            self.blocked_by(
-                block,
-                chunk,
-                |i| (self.eval(&p.theta, &src, i).1, self.variance_at(ev, v, i)),
-                add,
-            );
-        }
+        self.blocked_by(
+            block,
+            chunk,
+            |i| {
+                (
+                    self.eval(&p.theta, &src, i).1,
+                    self.mu_dmu_variance(ev, v, i).2,
+                )
+            },
+            add,
+        );
         s + self.prior_term(p)
     }
 
@@ -1063,24 +1027,14 @@ impl<'a> Problem<'a> {
     /// itself.
     fn nll(&self, ev: &Evaluation) -> Real {
         let mut s = 0.0;
-        let mut add = |i: usize, (lam, mu): (Real, Real)| {
-            let v = self.variance_of(lam);
-            let e = self.ms[i].cps - mu;
-            s += 0.5 * (LN_2PI + v.ln() + e * e / v);
-        };
-        if ev.at.is_none() {
-            for i in 0..self.ms.len() {
-                add(i, (ev.lam[i], ev.mu[i]));
-            }
-        } else {
-            self.blocked(
-                |i| {
-                    let (lam, mu, _) = self.rates_at(ev, i);
-                    (lam, mu)
-                },
-                add,
-            );
-        }
+        self.blocked(
+            |i| self.rates_at(ev, i),
+            |i, (lam, mu, _)| {
+                let v = self.variance_of(lam);
+                let e = self.ms[i].cps - mu;
+                s += 0.5 * (LN_2PI + v.ln() + e * e / v);
+            },
+        );
         s
     }
 
@@ -1651,28 +1605,20 @@ impl<'a> Problem<'a> {
                 c.resize(end - start, 0.0);
             }
             let [xs, ys, es, as_] = &mut cols;
-            let whiten = |(r, ((x, y), (e, a))): ScanRow<'_>| {
-                let i = start + r;
-                let z = &self.ms[i];
-                let (mu, dmu, vi) = self.mu_dmu_variance(&ev, &v, i);
-                let sw = 1.0 / vi.sqrt();
-                (*x, *y, *e, *a) = (z.x, z.y, (z.cps - mu) * sw, dmu * sw);
-            };
-            if ev.at.is_some() {
-                // Each reading evaluated again: in parallel.
-                xs.par_iter_mut()
-                    .zip(ys.par_iter_mut())
-                    .zip(es.par_iter_mut().zip(as_.par_iter_mut()))
-                    .enumerate()
-                    .with_min_len(TRIAL_CHUNK)
-                    .for_each(whiten);
-            } else {
-                xs.iter_mut()
-                    .zip(ys.iter_mut())
-                    .zip(es.iter_mut().zip(as_.iter_mut()))
-                    .enumerate()
-                    .for_each(whiten);
-            }
+            // In parallel: each reading of a long record is evaluated
+            // again here.
+            xs.par_iter_mut()
+                .zip(ys.par_iter_mut())
+                .zip(es.par_iter_mut().zip(as_.par_iter_mut()))
+                .enumerate()
+                .with_min_len(TRIAL_CHUNK)
+                .for_each(|(r, ((x, y), (e, a)))| {
+                    let i = start + r;
+                    let z = &self.ms[i];
+                    let (mu, dmu, vi) = self.mu_dmu_variance(&ev, &v, i);
+                    let sw = 1.0 / vi.sqrt();
+                    (*x, *y, *e, *a) = (z.x, z.y, (z.cps - mu) * sw, dmu * sw);
+                });
             let last = end == n;
             let cols = &cols;
             lanes.par_chunks_mut(nx).enumerate().for_each(|(jy, row)| {
@@ -2001,7 +1947,7 @@ impl<'a> Problem<'a> {
                 let mut excess = 0.0;
                 for (i, z) in self.ms.iter().enumerate() {
                     if z.position().dist2(c) <= r2 {
-                        let (mu, vi) = self.mu_and_variance(&ev, &v, i);
+                        let (mu, _, vi) = self.mu_dmu_variance(&ev, &v, i);
                         let e = z.cps - mu;
                         excess += 0.5 * (e * e / vi - 1.0);
                     }
@@ -2927,10 +2873,9 @@ mod tests {
         assert!((f.background - 500.0).abs() < 1e-3, "{}", f.background);
     }
 
-    #[test]
-    fn selection_finds_both_sources_from_nothing_and_drops_extras() {
-        let cfg = config(65.0);
-        let truth = [
+    /// The reference site's S1 and S3.
+    fn s1_and_s3() -> [Source; 2] {
+        [
             Source {
                 x: 12.5,
                 y: 6.5,
@@ -2941,7 +2886,13 @@ mod tests {
                 y: 10.3,
                 intensity: 1_380.0,
             },
-        ];
+        ]
+    }
+
+    #[test]
+    fn selection_finds_both_sources_from_nothing_and_drops_extras() {
+        let cfg = config(65.0);
+        let truth = s1_and_s3();
         let ms = readings(&cfg, 500.0, &truth, 1.0, 2);
         let check = |r: &Refined| {
             assert_eq!(r.sources.len(), 2, "{:?}", r.sources);
@@ -3057,18 +3008,7 @@ mod tests {
         // rates made again where used, as over a long recording) and the
         // scan by blocks of 12 readings: the same refinement, bit for bit.
         let cfg = config(65.0);
-        let truth = [
-            Source {
-                x: 12.5,
-                y: 6.5,
-                intensity: 19_000.0,
-            },
-            Source {
-                x: 6.0,
-                y: 10.3,
-                intensity: 1_380.0,
-            },
-        ];
+        let truth = s1_and_s3();
         let ms = readings(&cfg, 500.0, &truth, 1.0, 7);
         assert!(ms.len() % 12 != 0 && ms.len() > 100);
         let start = [Source {
