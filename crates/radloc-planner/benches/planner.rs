@@ -236,6 +236,23 @@ fn bench(c: &mut Criterion) {
             &sweep,
             &ws,
         );
+        // The same with the path follower looking 4 decisions ahead
+        // (planner.sweep_track = 4): up to 5^4 action sequences.
+        let mut tmap = dmap.clone();
+        tmap.planner.sweep_track = 4;
+        let wt = World { map: &tmap, ..ws };
+        let mut tracking =
+            ActivePlanner::new().with_kind(radloc_core::scenario::PlannerKindParam::Sweep);
+        tracking.prepare(&tmap);
+        assert_eq!(tracking.decide(&wt).mode, Mode::Systematic);
+        bench_decision(
+            c,
+            &format!(
+                "decision, sweep planner, on the path, tracking 4 ahead, {name} ({cells} cells)"
+            ),
+            &tracking,
+            &wt,
+        );
         // Every DETOUR_EVERY-th decision on the path looks for a detour
         // (the value of every cell within planner.sweep_detour).
         let mut searching = sweep.clone();

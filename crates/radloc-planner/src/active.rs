@@ -663,13 +663,17 @@ impl Planner for ActivePlanner {
         self.points.clear();
         self.points
             .extend(self.candidates.iter().map(|c| c.end.position()));
-        match (mode, steer) {
-            (Mode::Global | Mode::Systematic, Some(t)) => {
+        let track = map.planner.sweep_track;
+        match (mode, steer, self.sweep.as_ref()) {
+            (Mode::Systematic, Some(_), Some(sweep)) if track > 0 => {
+                sweep.tracking_costs(map, &self.candidates, track, &mut self.f);
+            }
+            (Mode::Global | Mode::Systematic, Some(t), _) => {
                 self.f.clear();
                 self.f.extend(self.points.iter().map(|p| p.dist(t)));
                 local::rescale(&mut self.f, radloc_core::scenario::EntropyScaling::Max);
             }
-            (Mode::Global | Mode::Systematic, None) => {
+            (Mode::Global | Mode::Systematic, None, _) => {
                 // Every cell visited: only the repulsion counts.
                 self.f.clear();
                 self.f.resize(self.points.len(), 0.0);

@@ -32,9 +32,12 @@
 //!   only every [`FAR_WINDOWS`]-th stalled window skips.
 //! * **The end:** s within [`END`] m of the path's length.
 
+use crate::kinematics::arc;
+use crate::safety::{Candidate, action_is_feasible};
 use crate::systematic::systematic_path;
+use crate::world::Map;
 use radloc_core::Region;
-use radloc_core::math::{Point, Real};
+use radloc_core::math::{Point, Pose, Real};
 use radloc_core::offset::clearance_polygons;
 use radloc_filter::DetectionMap;
 
@@ -336,6 +339,83 @@ impl Sweep {
         }
         Some(self.point_at(self.s + LEAD))
     }
+
+    /// The path follower's cost of each candidate (`planner.sweep_track` =
+    /// `horizon` ≥ 1 decisions), into `out`: a leader moves along the
+    /// path from the progress at the fastest action's speed, and a
+    /// candidate costs the least sum, over `horizon` decisions, of the
+    /// distances from the robot to the leader, over the feasible action
+    /// sequences that start with it. A sequence that meets no feasible
+    /// action stays where it is for the rest of the horizon.
+    pub fn tracking_costs(
+        &self,
+        map: &Map,
+        candidates: &[Candidate],
+        horizon: usize,
+        out: &mut Vec<Real>,
+    ) {
+        let dt = map.detector.sample_period;
+        let stride = map
+            .robot
+            .actions
+            .iter()
+            .map(|&(v, _)| v.abs() * dt)
+            .fold(0.0, Real::max);
+        let leader: Vec<Point> = (1..=horizon.max(1))
+            .map(|k| self.point_at(self.s + stride * k as Real))
+            .collect();
+        out.clear();
+        out.extend(
+            candidates
+                .iter()
+                .map(|c| c.end.position().dist(leader[0]) + tail(map, c.end, &leader[1..])),
+        );
+    }
+}
+
+/// Whether the open disc of radius `r` about `p` lies in the free region:
+/// `p` free, and every ring farther than `r`.
+pub fn disc_is_free(region: &Region, p: Point, r: Real) -> bool {
+    region.is_free(p)
+        && region.dist_to_boundary(p) > r
+        && region.obstacles().iter().enumerate().all(|(i, ring)| {
+            let far = ring.iter().all(|q| q.x < p.x - r - 1.0)
+                || ring.iter().all(|q| q.x > p.x + r + 1.0)
+                || ring.iter().all(|q| q.y < p.y - r - 1.0)
+                || ring.iter().all(|q| q.y > p.y + r + 1.0);
+            far || region.dist_to_obstacle(i, p) > r
+        })
+}
+
+/// The least sum of distances to `leader` (one point per decision) over
+/// the feasible action sequences from `pose`; a sequence that meets no
+/// feasible action stays at its pose.
+fn tail(map: &Map, pose: Pose, leader: &[Point]) -> Real {
+    let Some((&next, rest)) = leader.split_first() else {
+        return 0.0;
+    };
+    let dt = map.detector.sample_period;
+    let step = map.planner.path_check_step;
+    let reach = map
+        .robot
+        .actions
+        .iter()
+        .map(|&(v, _)| v.abs() * dt)
+        .fold(0.0, Real::max);
+    // An arc no longer than `reach` stays in the disc of that radius.
+    let all_free = disc_is_free(&map.region, pose.position(), reach);
+    let mut best = Real::INFINITY;
+    for &(v, omega) in &map.robot.actions {
+        if all_free || action_is_feasible(&map.region, pose, v, omega, dt, step) {
+            let end = arc(pose, v, omega, dt);
+            best = best.min(end.position().dist(next) + tail(map, end, rest));
+        }
+    }
+    if best.is_finite() {
+        best
+    } else {
+        leader.iter().map(|p| pose.position().dist(*p)).sum()
+    }
 }
 
 #[cfg(test)]
@@ -553,6 +633,104 @@ mod tests {
         assert_eq!(looped_path(&r, 2.0, 0.0, 1.0, robot), None);
         let s = Sweep::looped(&r, 2.0, 0.0, 1.0, robot);
         assert_eq!(s.length(), Sweep::new(&r, 2.0, 0.0, robot).length());
+    }
+
+    /// The reference site's map (its actions, Δt = 1 s) on `region`.
+    fn map_on(region: Region) -> Map {
+        let mut map = Map::from_scenario(&radloc_core::scenario::Scenario::reference_site());
+        map.region = region;
+        map
+    }
+
+    #[test]
+    fn the_follower_keeps_up_with_the_leader() {
+        // A straight path along y = 3; the robot on it, heading along it.
+        let map = map_on(rectangle_10_by_6());
+        let s = Sweep::along(vec![Point::new(1.0, 3.0), Point::new(9.0, 3.0)]);
+        let pose = Pose::new(1.0, 3.0, 0.0);
+        let mut cands = Vec::new();
+        crate::safety::feasible_candidates(&map, pose, &mut cands);
+        assert_eq!(cands.len(), 5);
+        let mut cost = Vec::new();
+        s.tracking_costs(&map, &cands, 1, &mut cost);
+        // The leader 0.6 m ahead at (1.6, 3). Straight: on it. (0.5, π/8):
+        // the arc's end (1 + 0.5/ω sin ω, 3 + 0.5/ω (1 − cos ω)) =
+        // (1.48723, 3.09692), 0.14870 m from it; (0.4, π/4): (1.36013,
+        // 3.14917), 0.28247 m.
+        let want = [0.0, 0.14870, 0.14870, 0.28247, 0.28247];
+        for (k, (&c, w)) in cost.iter().zip(want).enumerate() {
+            assert!((c - w).abs() < 5e-5, "action {k}: {c} against {w}");
+        }
+        // Two decisions ahead: straight twice is exact, so straight costs 0
+        // and stays the best.
+        s.tracking_costs(&map, &cands, 2, &mut cost);
+        assert!(cost[0].abs() < 1e-12);
+        assert!(cost[1..].iter().all(|&c| c > 0.1));
+    }
+
+    #[test]
+    fn the_follower_turns_before_a_corner() {
+        // The path turns left at (3, 1); the robot 1 m before the corner.
+        // On the next leader point alone it keeps straight; looking four
+        // decisions ahead (the leader 1.4 m round the corner) it starts the
+        // turn now.
+        let map = map_on(rectangle_10_by_6());
+        let s = Sweep::along(vec![
+            Point::new(2.0, 1.0),
+            Point::new(3.0, 1.0),
+            Point::new(3.0, 5.0),
+        ]);
+        let pose = Pose::new(2.0, 1.0, 0.0);
+        let mut cands = Vec::new();
+        crate::safety::feasible_candidates(&map, pose, &mut cands);
+        let mut cost = Vec::new();
+        let best = |cost: &[Real]| {
+            (0..cost.len())
+                .min_by(|&a, &b| cost[a].total_cmp(&cost[b]))
+                .unwrap()
+        };
+        s.tracking_costs(&map, &cands, 1, &mut cost);
+        assert_eq!(cands[best(&cost)].command.omega, 0.0);
+        s.tracking_costs(&map, &cands, 4, &mut cost);
+        let turn = cands[best(&cost)].command;
+        assert!(turn.omega > 0.0 && turn.v == 0.5, "{cost:?}");
+    }
+
+    #[test]
+    fn a_free_disc_makes_every_action_feasible() {
+        // The shortcut of the follower's search: where the disc of the
+        // longest step's radius is free, every action is (sampled poses
+        // over the reference site, its obstacles included).
+        use rand::RngExt;
+        let map = Map::from_scenario(&radloc_core::scenario::Scenario::reference_site());
+        let mut rng = radloc_core::rng::stream_rng(7, 0, radloc_core::rng::Stream::Filter);
+        let (lo, hi) = map.region.bbox();
+        let (mut free, mut tried) = (0, 0);
+        while tried < 20_000 {
+            let p = Point::new(rng.random_range(lo.x..hi.x), rng.random_range(lo.y..hi.y));
+            if !map.region.is_free(p) {
+                continue;
+            }
+            tried += 1;
+            let pose = Pose::new(p.x, p.y, rng.random_range(-3.2..3.2));
+            if disc_is_free(&map.region, p, 0.6) {
+                free += 1;
+                for &(v, w) in &map.robot.actions {
+                    assert!(
+                        action_is_feasible(&map.region, pose, v, w, 1.0, 0.05),
+                        "{pose:?} ({v}, {w})"
+                    );
+                }
+            } else {
+                // Not free: some ring is within 0.6 m.
+                let near = map.region.dist_to_boundary(p) <= 0.6
+                    || (0..map.region.obstacles().len())
+                        .any(|i| map.region.dist_to_obstacle(i, p) <= 0.6);
+                assert!(near, "{p:?}");
+            }
+        }
+        // Most of the site is more than 0.6 m from every ring.
+        assert!(free > 10_000, "{free}");
     }
 
     #[test]

@@ -231,3 +231,41 @@ planner_200! {
     looped_sweep_200_large_field: "large-field.toml",
     looped_sweep_200_huge_field: "huge-field.toml",
 }
+
+/// The looped sweep with its path follower looking 4 decisions ahead
+/// (`planner.sweep_track`): the first action of a sequence is always one
+/// of the feasible candidates, so the follower cannot break the hard
+/// rule; these runs check it.
+const TRACKED: [&str; 5] = [
+    "planner.kind=\"sweep\"",
+    "survey.stop=\"detection\"",
+    "planner.sweep_loop=1.0",
+    "planner.sweep_spacing=2.75",
+    "planner.sweep_track=4",
+];
+
+#[test]
+fn tracked_sweep_reference_site() {
+    check_scenario_with(None, 30, &TRACKED);
+}
+
+#[test]
+fn tracked_sweep_many_obstacles() {
+    check_scenario_with(Some("many-obstacles.toml"), 10, &TRACKED);
+}
+
+#[test]
+#[ignore = "a minute on 2 cores"]
+fn tracked_sweep_reference_site_200_runs() {
+    check_scenario_with(None, 200, &TRACKED);
+}
+
+planner_200! {
+    TRACKED;
+    tracked_sweep_200_corridor: "corridor.toml",
+    tracked_sweep_200_many_obstacles: "many-obstacles.toml",
+    tracked_sweep_200_yard: "yard.toml",
+    tracked_sweep_200_medium_field: "medium-field.toml",
+    tracked_sweep_200_large_field: "large-field.toml",
+    tracked_sweep_200_huge_field: "huge-field.toml",
+}

@@ -351,6 +351,9 @@ pub struct PlannerParams {
     /// Clearance (m) of the sweep's lap of the boundary before its lines
     /// (0: no lap).
     pub sweep_loop: Real,
+    /// Decisions ahead the sweep's path follower looks (0: steer at a point
+    /// ahead on the path, like the other planners).
+    pub sweep_track: usize,
 }
 
 /// A validated scenario.
@@ -1217,6 +1220,15 @@ impl Scenario {
             sweep_angle: finite("planner.sweep_angle", p.sweep_angle)?,
             sweep_detour: non_negative("planner.sweep_detour", p.sweep_detour)?,
             sweep_loop: non_negative("planner.sweep_loop", p.sweep_loop)?,
+            sweep_track: {
+                if p.sweep_track > 4 {
+                    return Err(invalid(
+                        "planner.sweep_track",
+                        format!("planner.sweep_track must be 0 to 4, got {}", p.sweep_track),
+                    ));
+                }
+                p.sweep_track
+            },
         };
 
         check_sizes(&region, &detector, &robot, &survey, &planner)

@@ -326,6 +326,9 @@ pub struct RawPlanner {
     /// Clearance (m) of a lap of the boundary the sweep drives before its
     /// lines (then over the region inside the lap); 0: no lap.
     pub sweep_loop: f64,
+    /// Decisions ahead the sweep's path follower looks; 0: it steers at a
+    /// point ahead on the path like the other planners.
+    pub sweep_track: usize,
 }
 
 impl Default for RawPlanner {
@@ -349,6 +352,7 @@ impl Default for RawPlanner {
             sweep_angle: 90.0,
             sweep_detour: 6.0,
             sweep_loop: 0.0,
+            sweep_track: 0,
         }
     }
 }
