@@ -604,6 +604,7 @@ impl Planner for ActivePlanner {
                         p.sweep_spacing,
                         p.sweep_angle.to_radians(),
                         p.sweep_loop,
+                        p.sweep_inset,
                         robot,
                     );
                     if let (true, Some(det)) = (p.sweep_detour > 0.0, world.detection) {

@@ -99,7 +99,10 @@ pub fn sweep_path(region: &Region, spacing: Real, angle: Real) -> Vec<Point> {
 /// The looped sweep of `region` (`planner.sweep_loop` = `clearance` > 0):
 /// the ring of the points `clearance` (m) from the outer boundary and the
 /// obstacles (one lap, counter-clockwise), then the lawn-mower at
-/// `spacing` (lines at `angle` rad to x) over the region inside that ring.
+/// `spacing` (lines at `angle` rad to x) over the region inside that ring,
+/// or with `inset` > 0 inside the ring `clearance + inset` from them (the
+/// lines' ends and their joins that far in from the lap, which covers the
+/// strip between; the ring itself when that one is not a single part).
 /// The lap starts and ends at the point of the ring, and the lawn-mower at
 /// the end, that make the way from `robot` to the lap plus the join to
 /// the lines the shortest. The ring
@@ -112,6 +115,7 @@ pub fn looped_path(
     spacing: Real,
     angle: Real,
     clearance: Real,
+    inset: Real,
     robot: Point,
 ) -> Option<Vec<Point>> {
     let parts = clearance_polygons(region, clearance);
@@ -119,14 +123,13 @@ pub fn looped_path(
         return None;
     };
     let ring = &part.exterior;
-    let outer = Region::new(ring, &[]).ok()?;
-    let inside: Vec<Vec<Point>> = region
-        .obstacles()
-        .iter()
-        .filter(|o| o.iter().all(|&q| outer.in_boundary(q)))
-        .cloned()
-        .collect();
-    let inner = Region::new(ring, &inside).ok()?;
+    let inner = match (inset > 0.0)
+        .then(|| inner_region(region, clearance + inset))
+        .flatten()
+    {
+        Some(inner) => inner,
+        None => inner_region(region, clearance)?,
+    };
     let mut lines = path_at(&inner, spacing, angle)?;
     let (&a, &b) = (lines.first()?, lines.last()?);
     // The lap's start and end P (a point of the ring, every LAP_STEP m)
@@ -162,6 +165,24 @@ pub fn looped_path(
     region.path_is_free(&path).then_some(path)
 }
 
+/// The region inside the ring `clearance` (m) from the boundary and the
+/// obstacles, with the obstacles wholly inside it; None when that ring
+/// is not a single part.
+fn inner_region(region: &Region, clearance: Real) -> Option<Region> {
+    let parts = clearance_polygons(region, clearance);
+    let [part] = parts.as_slice() else {
+        return None;
+    };
+    let outer = Region::new(&part.exterior, &[]).ok()?;
+    let inside: Vec<Vec<Point>> = region
+        .obstacles()
+        .iter()
+        .filter(|o| o.iter().all(|&q| outer.in_boundary(q)))
+        .cloned()
+        .collect();
+    Region::new(&part.exterior, &inside).ok()
+}
+
 /// The spacing (m) of the points of the lap's ring that
 /// [`looped_path`] tries as its start.
 const LAP_STEP: Real = 0.5;
@@ -185,20 +206,22 @@ impl Sweep {
     /// (rad) to x, oriented to start at the end nearer to `robot`. An
     /// empty path makes a finished sweep.
     pub fn new(region: &Region, spacing: Real, angle: Real, robot: Point) -> Self {
-        Self::looped(region, spacing, angle, 0.0, robot)
+        Self::looped(region, spacing, angle, 0.0, 0.0, robot)
     }
 
     /// [`Sweep::new`] with a lap of the boundary at `clearance` (m) first
-    /// ([`looped_path`]; 0: none, the plain lawn-mower).
+    /// and its lines `inset` (m) further in ([`looped_path`]; clearance 0:
+    /// no lap, the plain lawn-mower).
     pub fn looped(
         region: &Region,
         spacing: Real,
         angle: Real,
         clearance: Real,
+        inset: Real,
         robot: Point,
     ) -> Self {
         if clearance > 0.0
-            && let Some(path) = looped_path(region, spacing, angle, clearance, robot)
+            && let Some(path) = looped_path(region, spacing, angle, clearance, inset, robot)
         {
             return Self::along(path);
         }
@@ -554,7 +577,7 @@ mod tests {
     fn a_looped_sweep_laps_the_boundary_then_sweeps_inside() {
         let r = rectangle_10_by_6();
         let robot = Point::new(9.5, 0.5);
-        let p = looped_path(&r, 2.0, 0.0, 1.0, robot).expect("one ring");
+        let p = looped_path(&r, 2.0, 0.0, 1.0, 0.0, robot).expect("one ring");
         assert!(r.path_is_free(&p));
         // The lap: the 8 m × 4 m ring 1 m inside, counter-clockwise from a
         // point P of its lower edge back to P (24 m).
@@ -595,15 +618,46 @@ mod tests {
             "{} against {exact}",
             cost(start)
         );
-        let s = Sweep::looped(&r, 2.0, 0.0, 1.0, robot);
+        let s = Sweep::looped(&r, 2.0, 0.0, 1.0, 0.0, robot);
         assert!((s.length() - (24.0 + start.dist(lines[0]) + 6.0 + 2.0 + 6.0)).abs() < 1e-9);
         // No lap: the plain lawn-mower.
-        let plain = Sweep::looped(&r, 2.0, 0.0, 0.0, robot);
+        let plain = Sweep::looped(&r, 2.0, 0.0, 0.0, 0.0, robot);
         assert_eq!(plain.length(), Sweep::new(&r, 2.0, 0.0, robot).length());
         assert_eq!(
             plain.point_at(0.0),
             Sweep::new(&r, 2.0, 0.0, robot).point_at(0.0)
         );
+    }
+
+    #[test]
+    fn an_inset_moves_the_lines_in_from_the_lap() {
+        let r = rectangle_10_by_6();
+        let robot = Point::new(9.5, 0.5);
+        let p = looped_path(&r, 2.0, 0.0, 1.0, 0.5, robot).unwrap();
+        assert!(r.path_is_free(&p));
+        // The same lap of the ring 1 m inside ...
+        let corners =
+            [(9.0, 1.0), (9.0, 5.0), (1.0, 5.0), (1.0, 1.0)].map(|(x, y)| Point::new(x, y));
+        for (q, c) in p[1..5].iter().zip(&corners) {
+            assert!(q.dist(*c) < 1e-9, "{p:?}");
+        }
+        assert!(p[5].dist(p[0]) < 1e-9 && (p[0].y - 1.0).abs() < 1e-9);
+        // ... then the lawn-mower of the 7 m × 3 m inside of the ring
+        // 1.5 m in: lines at y = 2.5 and 3.5 from x = 2.5 to 7.5 (1 m, half
+        // the spacing, inside it), against y = 2 and 4 from 2 to 8 without
+        // the inset.
+        let want = [(2.5, 2.5), (7.5, 2.5), (7.5, 3.5), (2.5, 3.5)];
+        assert_eq!(p.len(), 6 + want.len(), "{p:?}");
+        for (q, (x, y)) in p[6..].iter().zip(want) {
+            assert!(q.dist(Point::new(x, y)) < 1e-9, "{p:?}");
+        }
+        let length = |p: &[Point]| p.windows(2).map(|w| w[0].dist(w[1])).sum::<Real>();
+        let plain = looped_path(&r, 2.0, 0.0, 1.0, 0.0, robot).unwrap();
+        assert!(length(&p) < length(&plain) - 2.0);
+        // An inset whose ring vanishes (the region is 6 m high: 3 m in
+        // there is none) falls back to the lines inside the lap's ring.
+        let fallback = looped_path(&r, 2.0, 0.0, 1.0, 2.5, robot).unwrap();
+        assert_eq!(fallback, plain);
     }
 
     #[test]
@@ -630,8 +684,8 @@ mod tests {
         let r = Region::new(&ring, &[]).unwrap();
         let robot = Point::new(0.5, 0.5);
         assert_eq!(clearance_polygons(&r, 1.0).len(), 2);
-        assert_eq!(looped_path(&r, 2.0, 0.0, 1.0, robot), None);
-        let s = Sweep::looped(&r, 2.0, 0.0, 1.0, robot);
+        assert_eq!(looped_path(&r, 2.0, 0.0, 1.0, 0.0, robot), None);
+        let s = Sweep::looped(&r, 2.0, 0.0, 1.0, 0.0, robot);
         assert_eq!(s.length(), Sweep::new(&r, 2.0, 0.0, robot).length());
     }
 

@@ -257,6 +257,10 @@ pub const KEYS: &[TableDoc] = &[
                 "Clearance (m) of a lap of the boundary the sweep drives before its lines, which then cover the region inside the lap; 0: no lap.",
             ),
             (
+                "sweep_inset",
+                "With a lap (sweep_loop > 0): how much further in (m) the lines end and turn, the lap covering the strip between; 0: at the lap.",
+            ),
+            (
                 "sweep_track",
                 "Decisions ahead (1 to 4) the sweep's path follower looks: it takes the first action of the feasible sequence that stays nearest a point moving along the path at full speed; 0: it steers at a point ahead on the path like the other planners.",
             ),

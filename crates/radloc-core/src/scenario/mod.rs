@@ -351,6 +351,8 @@ pub struct PlannerParams {
     /// Clearance (m) of the sweep's lap of the boundary before its lines
     /// (0: no lap).
     pub sweep_loop: Real,
+    /// How much further in (m) than the lap the sweep's lines end and turn.
+    pub sweep_inset: Real,
     /// Decisions ahead the sweep's path follower looks (0: steer at a point
     /// ahead on the path, like the other planners).
     pub sweep_track: usize,
@@ -1220,6 +1222,7 @@ impl Scenario {
             sweep_angle: finite("planner.sweep_angle", p.sweep_angle)?,
             sweep_detour: non_negative("planner.sweep_detour", p.sweep_detour)?,
             sweep_loop: non_negative("planner.sweep_loop", p.sweep_loop)?,
+            sweep_inset: non_negative("planner.sweep_inset", p.sweep_inset)?,
             sweep_track: {
                 if p.sweep_track > 4 {
                     return Err(invalid(

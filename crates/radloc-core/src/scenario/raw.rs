@@ -326,6 +326,9 @@ pub struct RawPlanner {
     /// Clearance (m) of a lap of the boundary the sweep drives before its
     /// lines (then over the region inside the lap); 0: no lap.
     pub sweep_loop: f64,
+    /// How much further in (m) than the lap the sweep's lines end and
+    /// turn (with `sweep_loop` > 0); 0: at the lap.
+    pub sweep_inset: f64,
     /// Decisions ahead the sweep's path follower looks; 0: it steers at a
     /// point ahead on the path like the other planners.
     pub sweep_track: usize,
@@ -352,6 +355,7 @@ impl Default for RawPlanner {
             sweep_angle: 90.0,
             sweep_detour: 6.0,
             sweep_loop: 0.0,
+            sweep_inset: 0.0,
             sweep_track: 0,
         }
     }
