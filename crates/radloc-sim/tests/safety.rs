@@ -269,3 +269,37 @@ planner_200! {
     tracked_sweep_200_large_field: "large-field.toml",
     tracked_sweep_200_huge_field: "huge-field.toml",
 }
+
+/// The tracked sweep with its lines 0.5 m in from the lap and 3 m apart
+/// (`planner.sweep_inset`; the reference site's shortest measured).
+const INSET: [&str; 6] = [
+    "planner.kind=\"sweep\"",
+    "survey.stop=\"detection\"",
+    "planner.sweep_loop=1.0",
+    "planner.sweep_spacing=3.0",
+    "planner.sweep_track=4",
+    "planner.sweep_inset=0.5",
+];
+
+#[test]
+fn inset_sweep_reference_site() {
+    check_scenario_with(None, 30, &INSET);
+}
+
+#[test]
+fn inset_sweep_corridor() {
+    check_scenario_with(Some("corridor.toml"), 20, &INSET);
+}
+
+#[test]
+#[ignore = "a minute on 2 cores"]
+fn inset_sweep_reference_site_200_runs() {
+    check_scenario_with(None, 200, &INSET);
+}
+
+planner_200! {
+    INSET;
+    inset_sweep_200_corridor: "corridor.toml",
+    inset_sweep_200_yard: "yard.toml",
+    inset_sweep_200_medium_field: "medium-field.toml",
+}
