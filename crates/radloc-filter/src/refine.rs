@@ -240,10 +240,21 @@ pub fn white_noise_variance_of(cps: &[Real], tau: Real, dt: Real) -> Real {
 }
 
 /// [`white_noise_variance`] of the `n` rates `cps(0..n)`, in order (one
-/// buffer of n values, whatever holds the readings).
+/// buffer of n values, whatever holds the readings; none over more than
+/// [`STREAM_MIN`] readings, where the medians are found by passes over
+/// them instead, [`median_by`]: the same values).
 fn white_noise_variance_by(n: usize, cps: impl Fn(usize) -> Real, tau: Real, dt: Real) -> Real {
     if n < 8 {
         return 0.0;
+    }
+    if n > STREAM_MIN {
+        let d = |i: usize| cps(i + 1) - cps(i);
+        let med_d = median_by(n - 1, d);
+        let mad = median_by(n - 1, |i| (d(i) - med_d).abs()) * 1.482_602_218_505_602;
+        let noise = 0.5 * mad * mad;
+        let med_z = median_by(n, &cps);
+        let counting = reading_variance(med_z, tau, dt, 0.0);
+        return (noise - counting).max(0.0);
     }
     // One buffer for the three medians (each is of a multiset, whatever
     // order the one before left).
@@ -276,6 +287,75 @@ fn median(v: &mut [Real]) -> Real {
         let below = lower.iter().copied().max_by(Real::total_cmp).unwrap_or(mid);
         0.5 * (below + mid)
     }
+}
+
+/// The key of `x` whose unsigned order is [`Real::total_cmp`]'s.
+fn order_key(x: Real) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 { !b } else { b | 1 << 63 }
+}
+
+/// [`median`] of the `n` values `f(0..n)` without holding them: the
+/// middle one by four counting passes over them, 16 bits of its
+/// [`order_key`] a pass, and for an even `n` the one below it by one
+/// more. Each value is computed once a pass; the memory is one table of
+/// 2^16 counts. The same value as [`median`] of the values, bit for bit.
+fn median_by(n: usize, f: impl Fn(usize) -> Real) -> Real {
+    if n == 0 {
+        return 0.0;
+    }
+    // The rank-k key, 16 bits at a time from the top: among the keys
+    // that share the bits found so far, the bucket of the next 16 that
+    // holds rank k.
+    let mut k = n / 2;
+    let (mut prefix, mut counts) = (0u64, vec![0usize; 1 << 16]);
+    for level in 0..4u32 {
+        let shift = 48 - 16 * level;
+        let high = |key: u64| if level == 0 { 0 } else { key >> (shift + 16) };
+        counts.fill(0);
+        for i in 0..n {
+            let key = order_key(f(i));
+            if high(key) == prefix {
+                counts[((key >> shift) & 0xffff) as usize] += 1;
+            }
+        }
+        let mut bucket = 0;
+        while k >= counts[bucket] {
+            k -= counts[bucket];
+            bucket += 1;
+        }
+        prefix = (prefix << 16) | bucket as u64;
+    }
+    let mid = from_order_key(prefix);
+    if n % 2 == 1 {
+        return mid;
+    }
+    // Rank n/2 − 1: the largest value below the middle one when n/2 are
+    // below it, else (values equal to it fill the rank) the middle one.
+    let (mut below, mut largest) = (0, None::<Real>);
+    for i in 0..n {
+        let x = f(i);
+        if order_key(x) < prefix {
+            below += 1;
+            if largest.is_none_or(|l| x.total_cmp(&l).is_gt()) {
+                largest = Some(x);
+            }
+        }
+    }
+    let lower = match largest {
+        Some(l) if below == n / 2 => l,
+        _ => mid,
+    };
+    0.5 * (lower + mid)
+}
+
+/// The value whose [`order_key`] is `key`.
+fn from_order_key(key: u64) -> Real {
+    Real::from_bits(if key >> 63 == 1 {
+        key & !(1 << 63)
+    } else {
+        !key
+    })
 }
 
 /// Widest window of bumps a reading sees, per axis (at most 9: the
@@ -1731,6 +1811,14 @@ impl<'a> Problem<'a> {
                 0.0,
             )
         };
+        if n > self.stream_min {
+            // A long record: the same medians by passes, no buffer.
+            let d = |j: usize| e(j + 1) - e(j);
+            let med = median_by(n - 1, d);
+            let mad = median_by(n - 1, |j| (d(j) - med).abs()) * 1.482_602_218_505_602;
+            let counting = median_by(n - 1, |j| 0.5 * (c(j + 1) + c(j)));
+            return (0.5 * mad * mad - counting).max(0.0);
+        }
         // Successive differences of the residuals, their deviations and
         // the pairs' counting variances, in turn in one buffer (each median
         // is of a multiset, whatever order the one before left).
@@ -2278,7 +2366,73 @@ mod tests {
                 0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
             };
             assert_eq!(median(&mut v.clone()).to_bits(), want.to_bits(), "n = {n}");
+            assert_eq!(median_by(n, |i| v[i]).to_bits(), want.to_bits(), "n = {n}");
         }
+    }
+
+    #[test]
+    fn median_by_passes_is_the_median_bit_for_bit() {
+        // Hand-made: −1, 2, 3, 10 → 2.5; the middle two equal; negative
+        // zero below positive zero (total order); ties filling the rank
+        // below the middle.
+        assert_eq!(median_by(0, |_| 1.0), 0.0);
+        assert_eq!(median_by(4, |i| [10.0, 3.0, -1.0, 2.0][i]), 2.5);
+        assert_eq!(median_by(4, |i| [5.0, 5.0, 5.0, 1.0][i]), 5.0);
+        assert_eq!(median_by(2, |i| [0.0, -0.0][i]).to_bits(), 0.0f64.to_bits());
+        assert_eq!(
+            median_by(3, |i| [0.0, -0.0, -0.0][i]).to_bits(),
+            (-0.0f64).to_bits()
+        );
+        assert_eq!(
+            median_by(5, |i| [-3.5, -1e300, 7.0, -0.25, 1e-300][i]),
+            -0.25
+        );
+        // Against the selection on values that share long key prefixes
+        // (counts a second apart, their differences, tiny and huge ones).
+        let mut rng = stream_rng(11, 0, Stream::Filter);
+        for n in [7usize, 8, 100, 1001, 4096] {
+            for scale in [1.0, 1e-9, 1e9] {
+                let v: Vec<Real> = (0..n)
+                    .map(|_| {
+                        let z: Real = StandardNormal.sample(&mut rng);
+                        (600.0 + 25.0 * z).round() * scale - 600.0 * scale
+                    })
+                    .collect();
+                let want = median(&mut v.clone());
+                assert_eq!(
+                    median_by(n, |i| v[i]).to_bits(),
+                    want.to_bits(),
+                    "n = {n}, {scale}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn the_white_noise_of_a_long_record_is_the_same_without_a_buffer() {
+        // Over STREAM_MIN readings the medians are found by passes: the
+        // same variance as by selection, bit for bit.
+        let mut rng = stream_rng(12, 0, Stream::Detector);
+        let n = STREAM_MIN + 1001;
+        let cps: Vec<Real> = (0..n)
+            .map(|i| {
+                let z: Real = StandardNormal.sample(&mut rng);
+                let hill = 80.0 * (i as Real / 700.0).sin();
+                (500.0 + hill + 30.0 * z).round()
+            })
+            .collect();
+        let by_passes = white_noise_variance_of(&cps, 2e-5, 1.0);
+        // The selection path, on the same values (one buffer).
+        let mut d: Vec<Real> = (1..n).map(|i| cps[i] - cps[i - 1]).collect();
+        let med_d = median(&mut d);
+        for x in &mut d {
+            *x = (*x - med_d).abs();
+        }
+        let mad = median(&mut d) * 1.482_602_218_505_602;
+        let med_z = median(&mut cps.clone());
+        let want = (0.5 * mad * mad - reading_variance(med_z, 2e-5, 1.0, 0.0)).max(0.0);
+        assert!(want > 100.0, "{want}");
+        assert_eq!(by_passes.to_bits(), want.to_bits());
     }
     use radloc_core::physics::{dead_time, expected_rate};
     use radloc_core::rng::{Stream, stream_rng};
