@@ -1,6 +1,6 @@
 //! The detection planner's target (beyond the paper): the free cell whose
 //! visit lowers the detection-limit map
-//! ([`DetectionMap`](radloc_filter::DetectionMap)) most per metre of path.
+//! ([`DetectionMap`]) most per metre of path.
 //!
 //! * **Deficit.** A free, unmasked map point p needs the information
 //!   S* = (factor / target)² for its limit to reach the target

@@ -24,6 +24,10 @@
 //!   (never backwards); the steering point is the path's point [`LEAD`] m
 //!   beyond it. The robot's steering (candidate actions, the safety check,
 //!   the repulsion) is the other planners'.
+//! * **The follower** (`planner.sweep_track` = H > 0, beyond the carrot):
+//!   the first action of the feasible sequence of H decisions that stays
+//!   nearest a leader moving along the path at the fastest action's speed
+//!   ([`Sweep::tracking_costs`]).
 //! * **Stalls.** When s has gained less than [`STALL_GAIN`] m over
 //!   [`STALL_DECISIONS`] decisions (the repulsion holds the robot off a
 //!   stretch of the path, or the stretch cannot be reached), s skips
@@ -377,23 +381,27 @@ impl Sweep {
         horizon: usize,
         out: &mut Vec<Real>,
     ) {
-        let dt = map.detector.sample_period;
-        let stride = map
-            .robot
-            .actions
-            .iter()
-            .map(|&(v, _)| v.abs() * dt)
-            .fold(0.0, Real::max);
+        let reach = longest_step(map);
         let leader: Vec<Point> = (1..=horizon.max(1))
-            .map(|k| self.point_at(self.s + stride * k as Real))
+            .map(|k| self.point_at(self.s + reach * k as Real))
             .collect();
         out.clear();
         out.extend(
             candidates
                 .iter()
-                .map(|c| c.end.position().dist(leader[0]) + tail(map, c.end, &leader[1..])),
+                .map(|c| c.end.position().dist(leader[0]) + tail(map, reach, c.end, &leader[1..])),
         );
     }
+}
+
+/// The longest step (m) of `map`'s actions over one sample period.
+fn longest_step(map: &Map) -> Real {
+    let dt = map.detector.sample_period;
+    map.robot
+        .actions
+        .iter()
+        .map(|&(v, _)| v.abs() * dt)
+        .fold(0.0, Real::max)
 }
 
 /// Whether the open disc of radius `r` about `p` lies in the free region:
@@ -412,26 +420,20 @@ pub fn disc_is_free(region: &Region, p: Point, r: Real) -> bool {
 
 /// The least sum of distances to `leader` (one point per decision) over
 /// the feasible action sequences from `pose`; a sequence that meets no
-/// feasible action stays at its pose.
-fn tail(map: &Map, pose: Pose, leader: &[Point]) -> Real {
+/// feasible action stays at its pose. `reach`: [`longest_step`].
+fn tail(map: &Map, reach: Real, pose: Pose, leader: &[Point]) -> Real {
     let Some((&next, rest)) = leader.split_first() else {
         return 0.0;
     };
     let dt = map.detector.sample_period;
     let step = map.planner.path_check_step;
-    let reach = map
-        .robot
-        .actions
-        .iter()
-        .map(|&(v, _)| v.abs() * dt)
-        .fold(0.0, Real::max);
     // An arc no longer than `reach` stays in the disc of that radius.
     let all_free = disc_is_free(&map.region, pose.position(), reach);
     let mut best = Real::INFINITY;
     for &(v, omega) in &map.robot.actions {
         if all_free || action_is_feasible(&map.region, pose, v, omega, dt, step) {
             let end = arc(pose, v, omega, dt);
-            best = best.min(end.position().dist(next) + tail(map, end, rest));
+            best = best.min(end.position().dist(next) + tail(map, reach, end, rest));
         }
     }
     if best.is_finite() {
