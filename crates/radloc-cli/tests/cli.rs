@@ -112,6 +112,18 @@ fn planner_rules_out_of_range() {
         &radloc(&["survey", "--set", "planner.target=nearest"]),
         &["planner.target", "most-curious-any", "nearest"],
     );
+    fails_with(
+        &radloc(&["survey", "--set", "planner.sweep_track=5"]),
+        &["planner.sweep_track", "0 to 4", "5"],
+    );
+    fails_with(
+        &radloc(&["survey", "--set", "planner.sweep_track=-1"]),
+        &["planner.sweep_track", "-1"],
+    );
+    fails_with(
+        &radloc(&["survey", "--set", "planner.sweep_inset=-0.5"]),
+        &["planner.sweep_inset", "non-negative"],
+    );
 }
 
 #[test]
