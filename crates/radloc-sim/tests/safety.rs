@@ -300,6 +300,9 @@ fn inset_sweep_reference_site_200_runs() {
 planner_200! {
     INSET;
     inset_sweep_200_corridor: "corridor.toml",
+    inset_sweep_200_many_obstacles: "many-obstacles.toml",
     inset_sweep_200_yard: "yard.toml",
     inset_sweep_200_medium_field: "medium-field.toml",
+    inset_sweep_200_large_field: "large-field.toml",
+    inset_sweep_200_huge_field: "huge-field.toml",
 }
