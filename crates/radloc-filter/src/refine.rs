@@ -239,38 +239,53 @@ pub fn white_noise_variance_of(cps: &[Real], tau: Real, dt: Real) -> Real {
     white_noise_variance_by(cps.len(), |i| cps[i], tau, dt)
 }
 
-/// [`white_noise_variance`] of the `n` rates `cps(0..n)`, in order (one
-/// buffer of n values, whatever holds the readings; none over more than
-/// [`STREAM_MIN`] readings, where the medians are found by passes over
-/// them instead, [`median_by`]: the same values).
+/// [`white_noise_variance`] of the `n` rates `cps(0..n)`, in order
+/// (its medians by [`Medians`]: one buffer of n values, none over more
+/// than [`STREAM_MIN`] readings).
 fn white_noise_variance_by(n: usize, cps: impl Fn(usize) -> Real, tau: Real, dt: Real) -> Real {
     if n < 8 {
         return 0.0;
     }
-    if n > STREAM_MIN {
-        let d = |i: usize| cps(i + 1) - cps(i);
-        let med_d = median_by(n - 1, d);
-        let mad = median_by(n - 1, |i| (d(i) - med_d).abs()) * 1.482_602_218_505_602;
-        let noise = 0.5 * mad * mad;
-        let med_z = median_by(n, &cps);
-        let counting = reading_variance(med_z, tau, dt, 0.0);
-        return (noise - counting).max(0.0);
-    }
-    // One buffer for the three medians (each is of a multiset, whatever
-    // order the one before left).
-    let mut buf: Vec<Real> = Vec::with_capacity(n);
-    buf.extend((1..n).map(|i| cps(i) - cps(i - 1)));
-    let med_d = median(&mut buf);
-    for x in &mut buf {
-        *x = (*x - med_d).abs();
-    }
-    let mad = median(&mut buf) * 1.482_602_218_505_602;
+    let mut medians = Medians::new(n, n > STREAM_MIN);
+    let d = |i: usize| cps(i + 1) - cps(i);
+    let med_d = medians.of(n - 1, d);
+    let mad = medians.of(n - 1, |i| (d(i) - med_d).abs()) * MAD_TO_SD;
     let noise = 0.5 * mad * mad;
-    buf.clear();
-    buf.extend((0..n).map(&cps));
-    let med_z = median(&mut buf);
+    let med_z = medians.of(n, &cps);
     let counting = reading_variance(med_z, tau, dt, 0.0);
     (noise - counting).max(0.0)
+}
+
+/// The standard deviation of a normal distribution per unit of its
+/// median absolute deviation.
+const MAD_TO_SD: Real = 1.482_602_218_505_602;
+
+/// The medians of series made on demand, one after another: by
+/// selection on one reused buffer, or (`stream`: a long record) by
+/// passes over the values ([`median_by`]), holding none of them. The
+/// same numbers either way.
+struct Medians {
+    buf: Option<Vec<Real>>,
+}
+
+impl Medians {
+    fn new(n: usize, stream: bool) -> Self {
+        Self {
+            buf: (!stream).then(|| Vec::with_capacity(n)),
+        }
+    }
+
+    /// The median of `f(0..m)`.
+    fn of(&mut self, m: usize, f: impl Fn(usize) -> Real) -> Real {
+        match &mut self.buf {
+            None => median_by(m, f),
+            Some(buf) => {
+                buf.clear();
+                buf.extend((0..m).map(f));
+                median(buf)
+            }
+        }
+    }
 }
 
 /// The median of `v` (reordered), by selection: the middle element of the
@@ -1811,27 +1826,13 @@ impl<'a> Problem<'a> {
                 0.0,
             )
         };
-        if n > self.stream_min {
-            // A long record: the same medians by passes, no buffer.
-            let d = |j: usize| e(j + 1) - e(j);
-            let med = median_by(n - 1, d);
-            let mad = median_by(n - 1, |j| (d(j) - med).abs()) * 1.482_602_218_505_602;
-            let counting = median_by(n - 1, |j| 0.5 * (c(j + 1) + c(j)));
-            return (0.5 * mad * mad - counting).max(0.0);
-        }
+        let mut medians = Medians::new(n - 1, n > self.stream_min);
         // Successive differences of the residuals, their deviations and
-        // the pairs' counting variances, in turn in one buffer (each median
-        // is of a multiset, whatever order the one before left).
-        let mut buf: Vec<Real> = Vec::with_capacity(n - 1);
-        buf.extend((1..n).map(|i| e(i) - e(i - 1)));
-        let med = median(&mut buf);
-        for x in &mut buf {
-            *x = (*x - med).abs();
-        }
-        let mad = median(&mut buf) * 1.482_602_218_505_602;
-        buf.clear();
-        buf.extend((1..n).map(|i| 0.5 * (c(i) + c(i - 1))));
-        let counting = median(&mut buf);
+        // the pairs' counting variances.
+        let d = |j: usize| e(j + 1) - e(j);
+        let med = medians.of(n - 1, d);
+        let mad = medians.of(n - 1, |j| (d(j) - med).abs()) * MAD_TO_SD;
+        let counting = medians.of(n - 1, |j| 0.5 * (c(j + 1) + c(j)));
         (0.5 * mad * mad - counting).max(0.0)
     }
 
@@ -2428,7 +2429,7 @@ mod tests {
         for x in &mut d {
             *x = (*x - med_d).abs();
         }
-        let mad = median(&mut d) * 1.482_602_218_505_602;
+        let mad = median(&mut d) * MAD_TO_SD;
         let med_z = median(&mut cps.clone());
         let want = (0.5 * mad * mad - reading_variance(med_z, 2e-5, 1.0, 0.0)).max(0.0);
         assert!(want > 100.0, "{want}");

@@ -50,7 +50,7 @@ pub fn repulsion(region: &Region, p: Point, boundary_radius: Real, obstacle_radi
 /// Cheap pre-test: can `p` be within `radius` of `ring`? For the outer
 /// ring (`outer`), a point deep inside its bounding box may still be near
 /// an edge, so only the obstacle test prunes.
-fn near_box(ring: &[Point], p: Point, radius: Real, outer: bool) -> bool {
+pub(crate) fn near_box(ring: &[Point], p: Point, radius: Real, outer: bool) -> bool {
     if outer {
         return true;
     }

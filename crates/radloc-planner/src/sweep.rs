@@ -37,6 +37,7 @@
 //! * **The end:** s within [`END`] m of the path's length.
 
 use crate::kinematics::arc;
+use crate::repulsion::near_box;
 use crate::safety::{Candidate, action_is_feasible};
 use crate::systematic::systematic_path;
 use crate::world::Map;
@@ -127,13 +128,15 @@ pub fn looped_path(
         return None;
     };
     let ring = &part.exterior;
-    let inner = match (inset > 0.0)
-        .then(|| inner_region(region, clearance + inset))
-        .flatten()
-    {
-        Some(inner) => inner,
-        None => inner_region(region, clearance)?,
-    };
+    let inset_ring = (inset > 0.0)
+        .then(|| clearance_polygons(region, clearance + inset))
+        .and_then(|parts| match parts.as_slice() {
+            [part] => Some(part.exterior.clone()),
+            _ => None,
+        });
+    let inner = inset_ring
+        .and_then(|r| inside_ring(region, &r))
+        .or_else(|| inside_ring(region, ring))?;
     let mut lines = path_at(&inner, spacing, angle)?;
     let (&a, &b) = (lines.first()?, lines.last()?);
     // The lap's start and end P (a point of the ring, every LAP_STEP m)
@@ -169,22 +172,17 @@ pub fn looped_path(
     region.path_is_free(&path).then_some(path)
 }
 
-/// The region inside the ring `clearance` (m) from the boundary and the
-/// obstacles, with the obstacles wholly inside it; None when that ring
-/// is not a single part.
-fn inner_region(region: &Region, clearance: Real) -> Option<Region> {
-    let parts = clearance_polygons(region, clearance);
-    let [part] = parts.as_slice() else {
-        return None;
-    };
-    let outer = Region::new(&part.exterior, &[]).ok()?;
+/// The region inside `ring` (one of `region`'s clearance rings), with the
+/// obstacles of `region` wholly inside it.
+fn inside_ring(region: &Region, ring: &[Point]) -> Option<Region> {
+    let outer = Region::new(ring, &[]).ok()?;
     let inside: Vec<Vec<Point>> = region
         .obstacles()
         .iter()
         .filter(|o| o.iter().all(|&q| outer.in_boundary(q)))
         .cloned()
         .collect();
-    Region::new(&part.exterior, &inside).ok()
+    Region::new(ring, &inside).ok()
 }
 
 /// The spacing (m) of the points of the lap's ring that
@@ -409,13 +407,11 @@ fn longest_step(map: &Map) -> Real {
 pub fn disc_is_free(region: &Region, p: Point, r: Real) -> bool {
     region.is_free(p)
         && region.dist_to_boundary(p) > r
-        && region.obstacles().iter().enumerate().all(|(i, ring)| {
-            let far = ring.iter().all(|q| q.x < p.x - r - 1.0)
-                || ring.iter().all(|q| q.x > p.x + r + 1.0)
-                || ring.iter().all(|q| q.y < p.y - r - 1.0)
-                || ring.iter().all(|q| q.y > p.y + r + 1.0);
-            far || region.dist_to_obstacle(i, p) > r
-        })
+        && region
+            .obstacles()
+            .iter()
+            .enumerate()
+            .all(|(i, ring)| !near_box(ring, p, r, false) || region.dist_to_obstacle(i, p) > r)
 }
 
 /// The least sum of distances to `leader` (one point per decision) over
