@@ -124,6 +124,8 @@ pub struct Engine {
     target: Real,
     /// `survey.detect_area`.
     area: Real,
+    /// `survey.detect_white`: the map takes the check's white noise.
+    detect_white: bool,
     /// The planner's last decision found no visit worth making.
     exhausted: bool,
     refine_cfg: RefineConfig,
@@ -152,6 +154,7 @@ impl Engine {
             stop: scenario.survey.stop,
             target: scenario.survey.detect_intensity,
             area: scenario.survey.detect_area,
+            detect_white: scenario.survey.detect_white,
             exhausted: false,
             refine_cfg: RefineConfig::from_scenario(scenario),
             confirm: Confirm::default(),
@@ -279,9 +282,9 @@ impl Engine {
             }
             c.chasing = 0;
             // The engine's map stays the local approximation of its
-            // readings, without white noise: fast, and optimistic where
-            // points are seen only from afar (docs/detection.md). The
-            // final map is the statement.
+            // readings, without white noise unless `survey.detect_white`:
+            // fast, and optimistic where points are seen only from afar
+            // (docs/detection.md). The final map is the statement.
             return c.candidates.iter().all(|c| c.1);
         }
         all_checked && !stale
@@ -403,6 +406,13 @@ impl Engine {
         if let Some(c) = self.confirmer.as_mut() {
             c.push(z);
             c.confirm(&mut estimate);
+            // The next readings enter the map with the white noise the
+            // check now estimates (those before keep theirs).
+            if self.detect_white
+                && let Some(det) = self.detection.as_mut()
+            {
+                det.set_white_variance(c.white_variance());
+            }
         }
         Ok(Outcome {
             info,

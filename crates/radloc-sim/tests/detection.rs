@@ -133,3 +133,63 @@ fn a_source_at_the_limit_is_found() {
         "{at_limit}/{RUNS} at the limit"
     );
 }
+
+/// `survey.detect_white`: the survey's own map (the detection stop's)
+/// takes, for each reading, the white noise the readings' check has
+/// estimated from the readings before it, so the same readings leave
+/// every point's limit at least as high as without it, and higher where
+/// the background's noise dominates. Without the key the map keeps the
+/// counter's variance alone.
+#[test]
+fn the_survey_map_counts_the_checks_white_noise_when_asked() {
+    use radloc_core::math::Pose;
+    use radloc_core::rng::Stream;
+    use radloc_filter::confirm::{ConfirmConfig, Confirmer};
+    use radloc_sim::engine::Engine;
+
+    let seed = RunSeed { seed: 12, run: 0 };
+    let map_after = |white: bool| {
+        let s = Scenario::load(
+            None,
+            &[
+                "filter.particles=500".into(),
+                "survey.stop=\"detection\"".into(),
+                format!("survey.detect_white={white}"),
+            ],
+        )
+        .unwrap();
+        let ms = simulate_systematic(&s, seed, false);
+        let mut engine = Engine::new(&s, seed.rng(Stream::Filter), None);
+        for z in &ms {
+            let pose = Pose::new(z.x, z.y, z.heading.unwrap_or(0.0));
+            engine.step(z, pose).unwrap();
+        }
+        // The check's own estimate after the same readings: what the map
+        // would give the next one.
+        let mut check = Confirmer::new(ConfirmConfig::from_scenario(&s).unwrap());
+        for z in &ms {
+            check.push(z);
+        }
+        let map = engine.detection().expect("the detection stop keeps a map");
+        (map.config().white_var, check.white_variance(), map.limits())
+    };
+    let (plain_white, _, plain) = map_after(false);
+    let (white, expected, counted) = map_after(true);
+    assert_eq!(plain_white, 0.0);
+    assert!(expected > 0.0, "the check estimates some white noise");
+    assert_eq!(white.to_bits(), expected.to_bits());
+    assert_eq!(plain.len(), counted.len());
+    let (mut higher, mut lower) = (0, 0);
+    for (a, b) in plain.iter().zip(&counted) {
+        if a.is_finite() && b.is_finite() {
+            higher += usize::from(b > a);
+            lower += usize::from(b < a);
+        }
+    }
+    assert_eq!(lower, 0, "white noise never lowers a limit");
+    assert!(
+        higher * 2 > plain.len(),
+        "{higher} of {} points higher",
+        plain.len()
+    );
+}

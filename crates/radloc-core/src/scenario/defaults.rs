@@ -116,6 +116,10 @@ pub const KEYS: &[TableDoc] = &[
                 "detect_area",
                 "Fraction of the free, unmasked area that must be at or below detect_intensity for stop = \"detection\" (1: all of it; corners the robot keeps away from may never be).",
             ),
+            (
+                "detect_white",
+                "The survey's own detection-limit map (the detection stop's and the planners') counts the white over-dispersion the readings' check estimates, as the final map does: longer surveys whose stop is closer to the final map's statement (false: the counter's variance alone; ignored with filter.method = \"paper\").",
+            ),
         ],
     },
     TableDoc {

@@ -146,6 +146,8 @@ pub struct SurveyParams {
     pub detect_exclusion: Real,
     /// Fraction of the free, unmasked area that must be at the target.
     pub detect_area: Real,
+    /// The survey's map counts the readings' white over-dispersion.
+    pub detect_white: bool,
 }
 
 /// When an active survey ends (besides the iteration cap).
@@ -997,6 +999,7 @@ impl Scenario {
                 }
                 a
             },
+            detect_white: s.detect_white,
         };
 
         let f = &raw.filter;

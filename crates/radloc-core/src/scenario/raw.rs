@@ -167,6 +167,9 @@ pub struct RawSurvey {
     /// Fraction of the free, unmasked area that must be at or below
     /// `detect_intensity` for `stop = "detection"`.
     pub detect_area: f64,
+    /// The survey's own map (stop rule, planners) counts the white
+    /// over-dispersion the readings' check estimates, as the final map does.
+    pub detect_white: bool,
 }
 
 impl Default for RawSurvey {
@@ -183,6 +186,7 @@ impl Default for RawSurvey {
             detect_grid: 0.0,
             detect_exclusion: 1.0,
             detect_area: 1.0,
+            detect_white: false,
         }
     }
 }
