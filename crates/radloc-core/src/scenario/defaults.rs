@@ -118,7 +118,7 @@ pub const KEYS: &[TableDoc] = &[
             ),
             (
                 "detect_white",
-                "The survey's own detection-limit map (the detection stop's and the planners') counts the white over-dispersion the readings' check estimates, as the final map does: longer surveys whose stop is closer to the final map's statement (false: the counter's variance alone; ignored with filter.method = \"paper\").",
+                "The survey's own detection-limit map (the detection stop's and the planners') counts the white over-dispersion the readings' check estimates, as the final map does: longer surveys whose stop is closer to the final map's statement (false: the counter's variance alone; ignored without that check: filter.method = \"paper\" or filter.confirm_move = 0).",
             ),
         ],
     },
