@@ -100,30 +100,32 @@ fn unknown_key() {
 
 #[test]
 fn planner_rules_out_of_range() {
-    fails_with(
-        &radloc(&["survey", "--set", "planner.curiosity_tie=1.5"]),
-        &["planner.curiosity_tie", "below 1", "1.5"],
-    );
-    fails_with(
-        &radloc(&["survey", "--set", "planner.curiosity_tie=-0.1"]),
-        &["planner.curiosity_tie", "non-negative"],
-    );
-    fails_with(
-        &radloc(&["survey", "--set", "planner.target=nearest"]),
-        &["planner.target", "most-curious-any", "nearest"],
-    );
-    fails_with(
-        &radloc(&["survey", "--set", "planner.sweep_track=5"]),
-        &["planner.sweep_track", "0 to 4", "5"],
-    );
-    fails_with(
-        &radloc(&["survey", "--set", "planner.sweep_track=-1"]),
-        &["planner.sweep_track", "-1"],
-    );
-    fails_with(
-        &radloc(&["survey", "--set", "planner.sweep_inset=-0.5"]),
-        &["planner.sweep_inset", "non-negative"],
-    );
+    let cases: [(&str, &[&str]); 6] = [
+        (
+            "planner.curiosity_tie=1.5",
+            &["planner.curiosity_tie", "below 1", "1.5"],
+        ),
+        (
+            "planner.curiosity_tie=-0.1",
+            &["planner.curiosity_tie", "non-negative"],
+        ),
+        (
+            "planner.target=nearest",
+            &["planner.target", "most-curious-any", "nearest"],
+        ),
+        (
+            "planner.sweep_track=5",
+            &["planner.sweep_track", "0 to 4", "5"],
+        ),
+        ("planner.sweep_track=-1", &["planner.sweep_track", "-1"]),
+        (
+            "planner.sweep_inset=-0.5",
+            &["planner.sweep_inset", "non-negative"],
+        ),
+    ];
+    for (set, needles) in cases {
+        fails_with(&radloc(&["survey", "--set", set]), needles);
+    }
 }
 
 #[test]

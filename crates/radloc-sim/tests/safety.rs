@@ -145,27 +145,28 @@ fn detection_planner_many_obstacles() {
     check_scenario_with(Some("many-obstacles.toml"), 60, &DETECTION);
 }
 
-/// A planner (`$sets`) on the other scenarios of `scenarios/`, 200 runs
-/// each (by hand: `cargo test --release -p radloc-sim --test safety --
-/// --ignored detection_planner_200 --nocapture`, or `sweep_planner_200`).
+/// A planner (`$sets`) on a scenario of `scenarios/` (`None`: the
+/// reference site), 200 runs each (by hand: `cargo test --release -p
+/// radloc-sim --test safety -- --ignored detection_planner_200
+/// --nocapture`, or `sweep_planner_200`).
 macro_rules! planner_200 {
-    ($sets:expr; $($name:ident: $file:literal,)*) => {$(
+    ($sets:expr; $($name:ident: $file:expr,)*) => {$(
         #[test]
         #[ignore = "minutes to an hour on 2 cores"]
         fn $name() {
-            check_scenario_with(Some($file), 200, &$sets);
+            check_scenario_with($file, 200, &$sets);
         }
     )*};
 }
 
 planner_200! {
     DETECTION;
-    detection_planner_200_corridor: "corridor.toml",
-    detection_planner_200_many_obstacles: "many-obstacles.toml",
-    detection_planner_200_yard: "yard.toml",
-    detection_planner_200_medium_field: "medium-field.toml",
-    detection_planner_200_large_field: "large-field.toml",
-    detection_planner_200_huge_field: "huge-field.toml",
+    detection_planner_200_corridor: Some("corridor.toml"),
+    detection_planner_200_many_obstacles: Some("many-obstacles.toml"),
+    detection_planner_200_yard: Some("yard.toml"),
+    detection_planner_200_medium_field: Some("medium-field.toml"),
+    detection_planner_200_large_field: Some("large-field.toml"),
+    detection_planner_200_huge_field: Some("huge-field.toml"),
 }
 
 /// The sweep planner (a lawn-mower at `planner.sweep_spacing`, then the
@@ -189,12 +190,12 @@ fn sweep_planner_many_obstacles() {
 
 planner_200! {
     SWEEP;
-    sweep_planner_200_corridor: "corridor.toml",
-    sweep_planner_200_many_obstacles: "many-obstacles.toml",
-    sweep_planner_200_yard: "yard.toml",
-    sweep_planner_200_medium_field: "medium-field.toml",
-    sweep_planner_200_large_field: "large-field.toml",
-    sweep_planner_200_huge_field: "huge-field.toml",
+    sweep_planner_200_corridor: Some("corridor.toml"),
+    sweep_planner_200_many_obstacles: Some("many-obstacles.toml"),
+    sweep_planner_200_yard: Some("yard.toml"),
+    sweep_planner_200_medium_field: Some("medium-field.toml"),
+    sweep_planner_200_large_field: Some("large-field.toml"),
+    sweep_planner_200_huge_field: Some("huge-field.toml"),
 }
 
 /// The sweep planner with its lap of the boundary first
@@ -216,20 +217,15 @@ fn looped_sweep_many_obstacles() {
     check_scenario_with(Some("many-obstacles.toml"), 10, &LOOPED);
 }
 
-#[test]
-#[ignore = "a minute on 2 cores"]
-fn looped_sweep_reference_site_200_runs() {
-    check_scenario_with(None, 200, &LOOPED);
-}
-
 planner_200! {
     LOOPED;
-    looped_sweep_200_corridor: "corridor.toml",
-    looped_sweep_200_many_obstacles: "many-obstacles.toml",
-    looped_sweep_200_yard: "yard.toml",
-    looped_sweep_200_medium_field: "medium-field.toml",
-    looped_sweep_200_large_field: "large-field.toml",
-    looped_sweep_200_huge_field: "huge-field.toml",
+    looped_sweep_reference_site_200_runs: None,
+    looped_sweep_200_corridor: Some("corridor.toml"),
+    looped_sweep_200_many_obstacles: Some("many-obstacles.toml"),
+    looped_sweep_200_yard: Some("yard.toml"),
+    looped_sweep_200_medium_field: Some("medium-field.toml"),
+    looped_sweep_200_large_field: Some("large-field.toml"),
+    looped_sweep_200_huge_field: Some("huge-field.toml"),
 }
 
 /// The looped sweep with its path follower looking 4 decisions ahead
@@ -254,20 +250,15 @@ fn tracked_sweep_many_obstacles() {
     check_scenario_with(Some("many-obstacles.toml"), 10, &TRACKED);
 }
 
-#[test]
-#[ignore = "a minute on 2 cores"]
-fn tracked_sweep_reference_site_200_runs() {
-    check_scenario_with(None, 200, &TRACKED);
-}
-
 planner_200! {
     TRACKED;
-    tracked_sweep_200_corridor: "corridor.toml",
-    tracked_sweep_200_many_obstacles: "many-obstacles.toml",
-    tracked_sweep_200_yard: "yard.toml",
-    tracked_sweep_200_medium_field: "medium-field.toml",
-    tracked_sweep_200_large_field: "large-field.toml",
-    tracked_sweep_200_huge_field: "huge-field.toml",
+    tracked_sweep_reference_site_200_runs: None,
+    tracked_sweep_200_corridor: Some("corridor.toml"),
+    tracked_sweep_200_many_obstacles: Some("many-obstacles.toml"),
+    tracked_sweep_200_yard: Some("yard.toml"),
+    tracked_sweep_200_medium_field: Some("medium-field.toml"),
+    tracked_sweep_200_large_field: Some("large-field.toml"),
+    tracked_sweep_200_huge_field: Some("huge-field.toml"),
 }
 
 /// The tracked sweep with its lines 0.5 m in from the lap and 3 m apart
@@ -291,18 +282,13 @@ fn inset_sweep_corridor() {
     check_scenario_with(Some("corridor.toml"), 20, &INSET);
 }
 
-#[test]
-#[ignore = "a minute on 2 cores"]
-fn inset_sweep_reference_site_200_runs() {
-    check_scenario_with(None, 200, &INSET);
-}
-
 planner_200! {
     INSET;
-    inset_sweep_200_corridor: "corridor.toml",
-    inset_sweep_200_many_obstacles: "many-obstacles.toml",
-    inset_sweep_200_yard: "yard.toml",
-    inset_sweep_200_medium_field: "medium-field.toml",
-    inset_sweep_200_large_field: "large-field.toml",
-    inset_sweep_200_huge_field: "huge-field.toml",
+    inset_sweep_reference_site_200_runs: None,
+    inset_sweep_200_corridor: Some("corridor.toml"),
+    inset_sweep_200_many_obstacles: Some("many-obstacles.toml"),
+    inset_sweep_200_yard: Some("yard.toml"),
+    inset_sweep_200_medium_field: Some("medium-field.toml"),
+    inset_sweep_200_large_field: Some("large-field.toml"),
+    inset_sweep_200_huge_field: Some("huge-field.toml"),
 }
